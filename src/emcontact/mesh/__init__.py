@@ -1,0 +1,1 @@
+"""Meshes: the Mesh value, structured generators, topology and file import."""

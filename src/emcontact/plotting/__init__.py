@@ -1,0 +1,1 @@
+"""emcontact.plotting."""
