@@ -1,0 +1,253 @@
+"""Element internal forces and tangents for the time-stepping schemes (numba kernels).
+
+Total Lagrangian, isoparametric cells. With F = I + sum_a u_a (x) dN_a/dX, the element force
+of node a reads
+
+    f_ai = int_{Omega_0} (F_f S)_iJ dN_a/dX_J dV,
+
+where the pair (F_f, S) depends on the scheme (``mode``), with q_a = q_n, q_b = q_{n+1}:
+
+* ``ENDPOINT`` (0): F_f = F_b, S = S(C_b). Newmark, HHT-alpha, static.
+* ``MIDPOINT`` (1): F_f = F_{n+1/2} = (F_a + F_b)/2, S = S(F_f^T F_f). Implicit midpoint rule.
+* ``DISCRETE_GRADIENT`` (2): F_f = F_{n+1/2}, S = S_algo(C_a, C_b) (Simo-Tarnow or Gonzalez).
+  Since C is quadratic in q, f . (q_b - q_a) = int (W(C_b) - W(C_a)) dV exactly, and F_f S F_f^T
+  is symmetric, so the force is free of net force and torque about q_{n+1/2}.
+
+The tangent with respect to q_b (non-symmetric in general) is
+
+    K_aibk = int [ g delta_ik dN_aJ S_JL dN_bL + 2 c F_f,iI D_IJKL F_t,kK dN_aJ dN_bL ] dV,
+
+with D = dS/dC_target and (g, c, F_t) = (1, 1, F_b), (1/2, 1/2, F_f), (1/2, 1, F_b) for the three
+modes.
+"""
+
+from __future__ import annotations
+
+from enum import IntEnum
+
+import numpy as np
+from numba import njit, prange
+
+from emcontact.materials.base import (
+    algorithmic_stress,
+    energy_density,
+    material_tangent,
+    pk2_stress,
+)
+
+
+class ForceMode(IntEnum):
+    """Which configuration(s) the internal force is evaluated at."""
+
+    ENDPOINT = 0
+    MIDPOINT = 1
+    DISCRETE_GRADIENT = 2
+
+
+@njit(cache=True)
+def _deformation_gradient(u, cell_nodes, dN, F):  # type: ignore[no-untyped-def]
+    """F = I + sum_a u_a (x) dN_a/dX for one Gauss point."""
+    dim = F.shape[0]
+    for i in range(dim):
+        for J in range(dim):
+            F[i, J] = 1.0 if i == J else 0.0
+    for a in range(cell_nodes.shape[0]):
+        n = cell_nodes[a]
+        for i in range(dim):
+            ui = u[n, i]
+            for J in range(dim):
+                F[i, J] += ui * dN[a, J]
+
+
+@njit(cache=True)
+def _right_cauchy_green(F, C):  # type: ignore[no-untyped-def]
+    dim = F.shape[0]
+    for I in range(dim):
+        for J in range(dim):
+            s = 0.0
+            for k in range(dim):
+                s += F[k, I] * F[k, J]
+            C[I, J] = s
+
+
+@njit(cache=True)
+def _det(F):  # type: ignore[no-untyped-def]
+    if F.shape[0] == 2:
+        return F[0, 0] * F[1, 1] - F[0, 1] * F[1, 0]
+    return (
+        F[0, 0] * (F[1, 1] * F[2, 2] - F[1, 2] * F[2, 1])
+        - F[0, 1] * (F[1, 0] * F[2, 2] - F[1, 2] * F[2, 0])
+        + F[0, 2] * (F[1, 0] * F[2, 1] - F[1, 1] * F[2, 0])
+    )
+
+
+@njit(cache=True, parallel=True)
+def element_forces(  # type: ignore[no-untyped-def]
+    mode, model, lam, mu, cells, dNdX, wdV, ua, ub, want_tangent, fe, ke, status
+):
+    """Per-cell forces ``fe`` (n_cells, n_en*dim) and tangents ``ke`` (n_cells, n_en*dim, n_en*dim).
+
+    ``ua``, ``ub``: nodal displacements of the two configurations, *shape* ``(n_nodes, dim)``.
+    ``status[c]`` is set to 1 when det F <= 0 (or the material rejects C) at a Gauss point.
+    """
+    n_cells, n_qp, nen, dim = dNdX.shape
+    for c in prange(n_cells):
+        Fa = np.empty((dim, dim))
+        Fb = np.empty((dim, dim))
+        Ff = np.empty((dim, dim))
+        Ca = np.empty((dim, dim))
+        Cb = np.empty((dim, dim))
+        Cf = np.empty((dim, dim))
+        S = np.empty((dim, dim))
+        P = np.empty((dim, dim))
+        D = np.empty((dim, dim, dim, dim))
+        T = np.empty((dim, dim, dim, dim))
+        A = np.empty((dim, dim, dim, dim))
+        W = np.empty((nen, dim, dim, dim))
+        cn = cells[c]
+        st = 0
+        for r in range(nen * dim):
+            fe[c, r] = 0.0
+        if want_tangent:
+            for r in range(nen * dim):
+                for s in range(nen * dim):
+                    ke[c, r, s] = 0.0
+        for q in range(n_qp):
+            dN = dNdX[c, q]
+            w = wdV[c, q]
+            _deformation_gradient(ub, cn, dN, Fb)
+            if _det(Fb) <= 0.0:
+                st = 1
+                break
+            if mode == 0:
+                _right_cauchy_green(Fb, Cb)
+                st = pk2_stress(model, lam, mu, Cb, S)
+                if want_tangent and st == 0:
+                    st = material_tangent(model, lam, mu, Cb, D)
+                for i in range(dim):
+                    for J in range(dim):
+                        Ff[i, J] = Fb[i, J]
+                geo = 1.0
+                cfac = 1.0
+            else:
+                _deformation_gradient(ua, cn, dN, Fa)
+                for i in range(dim):
+                    for J in range(dim):
+                        Ff[i, J] = 0.5 * (Fa[i, J] + Fb[i, J])
+                geo = 0.5
+                if mode == 1:
+                    if _det(Ff) <= 0.0:
+                        st = 1
+                        break
+                    _right_cauchy_green(Ff, Cf)
+                    st = pk2_stress(model, lam, mu, Cf, S)
+                    if want_tangent and st == 0:
+                        st = material_tangent(model, lam, mu, Cf, D)
+                    cfac = 0.5
+                else:
+                    _right_cauchy_green(Fa, Ca)
+                    _right_cauchy_green(Fb, Cb)
+                    st = algorithmic_stress(model, lam, mu, Ca, Cb, S, D)
+                    cfac = 1.0
+            if st != 0:
+                break
+            # force: P = F_f S
+            for i in range(dim):
+                for J in range(dim):
+                    s = 0.0
+                    for K in range(dim):
+                        s += Ff[i, K] * S[K, J]
+                    P[i, J] = s
+            for a in range(nen):
+                for i in range(dim):
+                    s = 0.0
+                    for J in range(dim):
+                        s += P[i, J] * dN[a, J]
+                    fe[c, a * dim + i] += w * s
+            if not want_tangent:
+                continue
+            Ft = Ff if mode == 1 else Fb
+            # T_iJKL = sum_I F_f,iI D_IJKL ; A_iJkL = 2 c sum_K T_iJKL F_t,kK
+            for i in range(dim):
+                for J in range(dim):
+                    for K in range(dim):
+                        for L in range(dim):
+                            s = 0.0
+                            for I in range(dim):
+                                s += Ff[i, I] * D[I, J, K, L]
+                            T[i, J, K, L] = s
+            for i in range(dim):
+                for J in range(dim):
+                    for k in range(dim):
+                        for L in range(dim):
+                            s = 0.0
+                            for K in range(dim):
+                                s += T[i, J, K, L] * Ft[k, K]
+                            A[i, J, k, L] = 2.0 * cfac * s
+            # W_aikL = sum_J dN_aJ A_iJkL
+            for a in range(nen):
+                for i in range(dim):
+                    for k in range(dim):
+                        for L in range(dim):
+                            s = 0.0
+                            for J in range(dim):
+                                s += dN[a, J] * A[i, J, k, L]
+                            W[a, i, k, L] = s
+            for a in range(nen):
+                for b in range(nen):
+                    g = 0.0
+                    for J in range(dim):
+                        for L in range(dim):
+                            g += dN[a, J] * S[J, L] * dN[b, L]
+                    g *= geo
+                    for i in range(dim):
+                        for k in range(dim):
+                            s = g if i == k else 0.0
+                            for L in range(dim):
+                                s += W[a, i, k, L] * dN[b, L]
+                            ke[c, a * dim + i, b * dim + k] += w * s
+        status[c] = st
+
+
+@njit(cache=True, parallel=True)
+def cell_strain_energies(model, lam, mu, cells, dNdX, wdV, u, out):  # type: ignore[no-untyped-def]
+    """Per-cell stored energy int W(C) dV into ``out`` (n_cells,); NaN where det F <= 0."""
+    n_cells, n_qp, nen, dim = dNdX.shape
+    for c in prange(n_cells):
+        F = np.empty((dim, dim))
+        C = np.empty((dim, dim))
+        e = 0.0
+        for q in range(n_qp):
+            _deformation_gradient(u, cells[c], dNdX[c, q], F)
+            if _det(F) <= 0.0:
+                e = np.nan
+                break
+            _right_cauchy_green(F, C)
+            e += wdV[c, q] * energy_density(model, lam, mu, C)
+        out[c] = e
+
+
+@njit(cache=True)
+def scatter_vector(cell_dofs, fe, out):  # type: ignore[no-untyped-def]
+    """out[cell_dofs[c, r]] += fe[c, r]."""
+    for c in range(cell_dofs.shape[0]):
+        for r in range(cell_dofs.shape[1]):
+            out[cell_dofs[c, r]] += fe[c, r]
+
+
+@njit(cache=True)
+def scatter_matrix(csr_map, ke, data):  # type: ignore[no-untyped-def]
+    """data[csr_map[c, r, s]] += ke[c, r, s] (CSR values of the global matrix)."""
+    for c in range(csr_map.shape[0]):
+        for r in range(csr_map.shape[1]):
+            for s in range(csr_map.shape[2]):
+                data[csr_map[c, r, s]] += ke[c, r, s]
+
+
+__all__ = [
+    "ForceMode",
+    "cell_strain_energies",
+    "element_forces",
+    "scatter_matrix",
+    "scatter_vector",
+]

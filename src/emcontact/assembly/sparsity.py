@@ -1,0 +1,121 @@
+"""Global DOF numbering and the CSR pattern of the stiffness, built once per topology.
+
+Degrees of freedom are node-major: dof(node, i) = node * dim + i, with the nodes of all bodies
+numbered consecutively.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+import scipy.sparse as sp
+from numba import njit
+
+from emcontact._typing import IntArray
+
+
+def cell_dof_table(cells: IntArray, dim: int) -> IntArray:
+    """Global dofs of each cell, local order (a, i) -> a * dim + i.
+
+    Args:
+        cells: Global node ids per cell. *Shape:* ``(n_cells, n_en)``.
+
+    Returns:
+        *Shape:* ``(n_cells, n_en * dim)``.
+    """
+    return (cells[:, :, None] * dim + np.arange(dim)[None, None, :]).reshape(cells.shape[0], -1)
+
+
+@njit(cache=True)
+def _csr_positions(indptr, indices, cell_dofs, out):  # type: ignore[no-untyped-def]
+    n_cells, n_e = cell_dofs.shape
+    for c in range(n_cells):
+        for r in range(n_e):
+            row = cell_dofs[c, r]
+            lo = indptr[row]
+            hi = indptr[row + 1]
+            for s in range(n_e):
+                col = cell_dofs[c, s]
+                a, b = lo, hi
+                while a < b:
+                    m = (a + b) // 2
+                    if indices[m] < col:
+                        a = m + 1
+                    else:
+                        b = m
+                out[c, r, s] = a
+
+
+@dataclass(frozen=True)
+class MatrixPattern:
+    """CSR pattern of a FE matrix with the position of every element-matrix entry.
+
+    Attributes:
+        indptr, indices: CSR structure, sorted column indices. *Shapes:* ``(n+1,)``, ``(nnz,)``.
+        positions: Index into the CSR data of entry (r, s) of the matrix of cell c, per cell
+            block. *Shape:* ``(n_cells, n_e, n_e)`` for each block in ``blocks``.
+        n: Matrix size.
+    """
+
+    indptr: IntArray
+    indices: IntArray
+    positions: tuple[IntArray, ...]
+    n: int
+
+    def empty_matrix(self) -> sp.csr_matrix:
+        """A CSR matrix with this pattern and zero values."""
+        data = np.zeros(self.indices.shape[0])
+        return sp.csr_matrix((data, self.indices, self.indptr), shape=(self.n, self.n))
+
+
+def build_pattern(cell_dof_tables: list[IntArray], n: int, extra_diagonal: bool = True) -> MatrixPattern:
+    """Union sparsity of several cell-dof tables (one per body), plus the diagonal.
+
+    Args:
+        cell_dof_tables: One ``(n_cells, n_e)`` table per body.
+        n: Total number of dofs.
+        extra_diagonal: Include the full diagonal (mass-only or isolated dofs).
+    """
+    rows = [np.repeat(t, t.shape[1], axis=1).ravel() for t in cell_dof_tables]
+    cols = [np.tile(t, (1, t.shape[1])).ravel() for t in cell_dof_tables]
+    if extra_diagonal:
+        rows.append(np.arange(n))
+        cols.append(np.arange(n))
+    r = np.concatenate(rows)
+    c = np.concatenate(cols)
+    m = sp.csr_matrix((np.ones(r.shape[0]), (r, c)), shape=(n, n))
+    m.sum_duplicates()
+    m.sort_indices()
+    indptr = m.indptr.astype(np.int64)
+    indices = m.indices.astype(np.int64)
+    positions = []
+    for t in cell_dof_tables:
+        out = np.empty((t.shape[0], t.shape[1], t.shape[1]), dtype=np.int64)
+        _csr_positions(indptr, indices, t.astype(np.int64), out)
+        positions.append(out)
+    return MatrixPattern(indptr, indices, tuple(positions), n)
+
+
+
+
+def pattern_positions(pattern: MatrixPattern, rows: IntArray, cols: IntArray) -> IntArray:
+    """Positions in the CSR data of ``pattern`` of the entries (rows[k], cols[k]).
+
+    Raises:
+        ValueError: If an entry is not in the pattern.
+    """
+    n = np.int64(pattern.n)
+    row_of = np.repeat(np.arange(pattern.n, dtype=np.int64), np.diff(pattern.indptr))
+    keys = row_of * n + pattern.indices  # sorted: rows ascending, sorted columns per row
+    want = rows.astype(np.int64) * n + cols.astype(np.int64)
+    pos = np.searchsorted(keys, want)
+    pos_c = np.minimum(pos, keys.shape[0] - 1)
+    bad = (pos >= keys.shape[0]) | (keys[pos_c] != want)
+    if np.any(bad):
+        k = int(np.flatnonzero(bad)[0])
+        raise ValueError(f"entry ({int(rows[k])}, {int(cols[k])}) is not in the matrix pattern")
+    return pos.astype(np.int64)
+
+
+__all__ = ["MatrixPattern", "build_pattern", "cell_dof_table", "pattern_positions"]

@@ -1,0 +1,7 @@
+"""``python -m emcontact.cli``."""
+
+import sys
+
+from emcontact.cli.main import main
+
+sys.exit(main())

@@ -1,0 +1,124 @@
+"""Command line: ``emcontact run | validate | list``.
+
+Bad input ends with one message naming the key and the value, exit status 2 and nothing
+written; a run that fails mid-way keeps its outputs, says why, and exits with status 1.
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+import time
+from collections.abc import Sequence
+from pathlib import Path
+
+from emcontact.api import simulate
+from emcontact.errors import EmcontactError, ScenarioError
+from emcontact.scenario.build import build
+from emcontact.scenario.builtin import list_builtin
+from emcontact.scenario.load import load_scenario
+from emcontact.simulation import Progress
+
+
+class _ArgumentParser(argparse.ArgumentParser):
+    def error(self, message: str) -> None:  # type: ignore[override]
+        self.print_usage(sys.stderr)
+        self.exit(2, f"emcontact: error: {message}\n")
+
+
+def _parser() -> argparse.ArgumentParser:
+    p = _ArgumentParser(prog="emcontact", description=__doc__)
+    sub = p.add_subparsers(dest="command", required=True)
+    r = sub.add_parser("run", help="run a scenario (TOML file or built-in name)")
+    r.add_argument("scenario")
+    r.add_argument("--out", type=Path, default=None, help="output folder (default results/NAME)")
+    r.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", dest="overrides")
+    r.add_argument("--quiet", action="store_true", help="no progress line")
+    v = sub.add_parser("validate", help="check a scenario without running it")
+    v.add_argument("scenario")
+    v.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", dest="overrides")
+    sub.add_parser("list", help="list the built-in scenarios")
+    return p
+
+
+class _ProgressLine:
+    """Prints one updating progress line on stderr once a run takes longer than 2 s."""
+
+    def __init__(self) -> None:
+        self._last = 0.0
+        self.shown = False
+
+    def __call__(self, p: Progress) -> None:
+        if p.elapsed < 2.0 or p.elapsed - self._last < 0.5:
+            return
+        self._last = p.elapsed
+        self.shown = True
+        sys.stderr.write(
+            f"\rstep {p.step}  t = {p.time:.4g}/{p.end_time:.4g}  newton {p.newton_iterations}"
+            f"  energy drift {p.energy_drift:+.2e}  ({p.elapsed:.0f} s)   "
+        )
+        sys.stderr.flush()
+
+
+def _cmd_list() -> int:
+    for name, desc in list_builtin():
+        print(f"{name:24s} {desc}")
+    return 0
+
+
+def _cmd_validate(args: argparse.Namespace) -> int:
+    scenario = load_scenario(args.scenario, args.overrides)
+    problem = build(scenario)
+    m = problem.model
+    print(
+        f"{args.scenario}: valid ({len(m.bodies)} bodies, {m.n_nodes} nodes, "
+        f"{sum(b.mesh.n_cells for b in m.bodies)} cells, {m.n_constraint_rows} constraint rows, "
+        f"integrator {scenario.simulation.integrator.value})"
+    )
+    return 0
+
+
+def _cmd_run(args: argparse.Namespace) -> int:
+    scenario = load_scenario(args.scenario, args.overrides)
+    build(scenario)  # every input error surfaces here, before anything is written
+    out = args.out if args.out is not None else Path("results") / (scenario.name or "run")
+    progress = None if args.quiet else _ProgressLine()
+    t0 = time.perf_counter()
+    res = simulate(scenario, out, progress)
+    if progress is not None and progress.shown:
+        sys.stderr.write("\n")
+    h = res.history
+    e0 = h["total_energy"][0]
+    drift = (h["total_energy"] - h["external_work"] - e0) / (abs(e0) or 1.0)
+    print(
+        f"{len(h['step']) - 1} steps to t = {h['time'][-1]:.6g} in {time.perf_counter() - t0:.2f} s; "
+        f"max |relative energy drift| {abs(drift).max():.3e}; outputs in {out}"
+    )
+    if not res.completed:
+        print(f"emcontact: run failed: {res.message} (outputs so far kept in {out})", file=sys.stderr)
+        return 1
+    return 0
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Entry point; returns the exit status."""
+    args = _parser().parse_args(argv)
+    try:
+        if args.command == "list":
+            return _cmd_list()
+        if args.command == "validate":
+            return _cmd_validate(args)
+        return _cmd_run(args)
+    except ScenarioError as exc:
+        print(f"emcontact: error: {exc}", file=sys.stderr)
+        return 2
+    except EmcontactError as exc:
+        print(f"emcontact: run failed: {exc}", file=sys.stderr)
+        return 1
+    except KeyboardInterrupt:
+        print("emcontact: interrupted; outputs written so far are kept", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

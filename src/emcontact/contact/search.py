@@ -1,0 +1,236 @@
+r"""Broad phase: candidate (nonmortar, mortar) segment pairs from axis-aligned bounding boxes.
+
+Each entity (a segment, or any group of ``k`` points, e.g. ``k = 1`` for NTS slave nodes) gets
+the bounding box of its points, over one or two configurations (the union of both boxes when a
+second configuration such as :math:`q_{n+1}` is given). A pair :math:`(i, j)` is a candidate
+when the nonmortar box inflated by ``margin`` on every side and the mortar box intersect (closed
+intervals):
+
+.. math:: \mathrm{lo}^s_d - \mathrm{margin} \le \mathrm{hi}^m_d \quad\text{and}\quad
+    \mathrm{lo}^m_d \le \mathrm{hi}^s_d + \mathrm{margin}, \qquad d = x, y.
+
+:func:`candidate_segment_pairs` sorts all boxes by their lower bound along the axis of larger
+spread and sweeps, keeping the boxes still open along that axis
+(:math:`O((n_s + n_m)\log(n_s + n_m) + \text{active pairs})`);
+:func:`candidate_segment_pairs_brute_force` tests all :math:`n_s n_m` pairs with the same
+comparisons, so the two agree exactly. Both return the pairs sorted lexicographically.
+"""
+
+from __future__ import annotations
+
+import numba
+import numpy as np
+
+from emcontact._typing import FloatArray, IntArray
+
+
+@numba.njit(cache=True)
+def _overlap_1d(bs: FloatArray, bm: FloatArray, d: int) -> bool:
+    hit: bool = bs[2 * d] <= bm[2 * d + 1] and bm[2 * d] <= bs[2 * d + 1]
+    return hit
+
+
+@numba.njit(cache=True)
+def _sorted_pairs(pi: IntArray, pj: IntArray, n: int, n_m: int) -> IntArray:
+    key = pi[:n] * n_m + pj[:n]
+    order = np.argsort(key)
+    out = np.empty((n, 2), dtype=np.int64)
+    for r in range(n):
+        out[r, 0] = pi[order[r]]
+        out[r, 1] = pj[order[r]]
+    return out
+
+
+@numba.njit(cache=True)
+def _brute_force(bs: FloatArray, bm: FloatArray) -> IntArray:
+    n_s = bs.shape[0]
+    n_m = bm.shape[0]
+    count = 0
+    for i in range(n_s):
+        for j in range(n_m):
+            if _overlap_1d(bs[i], bm[j], 0) and _overlap_1d(bs[i], bm[j], 1):
+                count += 1
+    out = np.empty((count, 2), dtype=np.int64)
+    r = 0
+    for i in range(n_s):
+        for j in range(n_m):
+            if _overlap_1d(bs[i], bm[j], 0) and _overlap_1d(bs[i], bm[j], 1):
+                out[r, 0] = i
+                out[r, 1] = j
+                r += 1
+    return out
+
+
+@numba.njit(cache=True)
+def _append(pi: IntArray, pj: IntArray, n: int, i: int, j: int) -> tuple[IntArray, IntArray]:
+    if n == pi.shape[0]:
+        new_i = np.empty(2 * pi.shape[0], dtype=np.int64)
+        new_j = np.empty(2 * pi.shape[0], dtype=np.int64)
+        new_i[:n] = pi[:n]
+        new_j[:n] = pj[:n]
+        pi = new_i
+        pj = new_j
+    pi[n] = i
+    pj[n] = j
+    return pi, pj
+
+
+@numba.njit(cache=True)
+def _sweep(bs: FloatArray, bm: FloatArray, d: int) -> IntArray:
+    """Sort-and-sweep along axis d; the other axis is tested pair by pair."""
+    n_s = bs.shape[0]
+    n_m = bm.shape[0]
+    e = 1 - d
+    lo = np.empty(n_s + n_m)
+    lo[:n_s] = bs[:, 2 * d]
+    lo[n_s:] = bm[:, 2 * d]
+    order = np.argsort(lo, kind="mergesort")
+    act_s = np.empty(n_s, dtype=np.int64)
+    act_m = np.empty(n_m, dtype=np.int64)
+    n_as = 0
+    n_am = 0
+    pi = np.empty(16, dtype=np.int64)
+    pj = np.empty(16, dtype=np.int64)
+    n = 0
+    for idx in order:
+        if idx < n_s:
+            i = idx
+            keep = 0
+            for r in range(n_am):
+                j = act_m[r]
+                if bm[j, 2 * d + 1] >= bs[i, 2 * d]:
+                    act_m[keep] = j
+                    keep += 1
+                    if _overlap_1d(bs[i], bm[j], e):
+                        pi, pj = _append(pi, pj, n, i, j)
+                        n += 1
+            n_am = keep
+            act_s[n_as] = i
+            n_as += 1
+        else:
+            j = idx - n_s
+            keep = 0
+            for r in range(n_as):
+                i = act_s[r]
+                if bs[i, 2 * d + 1] >= bm[j, 2 * d]:
+                    act_s[keep] = i
+                    keep += 1
+                    if _overlap_1d(bs[i], bm[j], e):
+                        pi, pj = _append(pi, pj, n, i, j)
+                        n += 1
+            n_as = keep
+            act_m[n_am] = j
+            n_am += 1
+    return _sorted_pairs(pi, pj, n, max(n_m, 1))
+
+
+def _points(x: FloatArray, name: str) -> FloatArray:
+    arr = np.asarray(x, dtype=np.float64)
+    if arr.ndim == 2 and arr.shape[1] == 2:
+        arr = arr[:, None, :]
+    if arr.ndim != 3 or arr.shape[2] != 2 or arr.shape[1] < 1:
+        raise ValueError(f"{name} must have shape (n, k, 2), got {np.shape(x)}")
+    return arr
+
+
+def _boxes(x: FloatArray, x_other: FloatArray | None, margin: float, name: str) -> FloatArray:
+    """Boxes (n, 4) = [x_lo, x_hi, y_lo, y_hi], union over both configurations, inflated."""
+    pts = _points(x, name)
+    if x_other is not None:
+        other = _points(x_other, name + "_2")
+        if other.shape != pts.shape:
+            raise ValueError(f"the second configuration of {name} must have shape {pts.shape}")
+        pts = np.concatenate([pts, other], axis=1)
+    boxes = np.empty((pts.shape[0], 4))
+    boxes[:, 0::2] = pts.min(axis=1) - margin
+    boxes[:, 1::2] = pts.max(axis=1) + margin
+    return np.ascontiguousarray(boxes)
+
+
+def _prepare(
+    x_nonmortar_segments: FloatArray,
+    x_mortar_segments: FloatArray,
+    margin: float,
+    x_nonmortar_segments_2: FloatArray | None,
+    x_mortar_segments_2: FloatArray | None,
+) -> tuple[FloatArray, FloatArray]:
+    if not margin >= 0.0:
+        raise ValueError(f"margin must be >= 0, got {margin}")
+    bs = _boxes(x_nonmortar_segments, x_nonmortar_segments_2, float(margin), "x_nonmortar")
+    bm = _boxes(x_mortar_segments, x_mortar_segments_2, 0.0, "x_mortar")
+    return bs, bm
+
+
+def candidate_segment_pairs(
+    x_nonmortar_segments: FloatArray,
+    x_mortar_segments: FloatArray,
+    margin: float,
+    x_nonmortar_segments_2: FloatArray | None = None,
+    x_mortar_segments_2: FloatArray | None = None,
+) -> IntArray:
+    r"""Candidate pairs of intersecting (inflated) bounding boxes, by sort-and-sweep.
+
+    Args:
+        x_nonmortar_segments: Points of each nonmortar entity (segment end points; ``k = 1``
+            for single nodes). *Shape:* ``(n_s, k, 2)`` (or ``(n_s, 2)`` for nodes).
+        x_mortar_segments: Points of each mortar entity. *Shape:* ``(n_m, k', 2)``.
+        margin: Inflation of the nonmortar boxes on every side (a distance, ``>= 0``).
+        x_nonmortar_segments_2: Optional second configuration of the nonmortar entities (same
+            shape); the box covers both.
+        x_mortar_segments_2: Optional second configuration of the mortar entities.
+
+    Returns:
+        Rows ``(nonmortar index, mortar index)``, sorted lexicographically.
+        *Shape:* ``(n_pairs, 2)``, ``int64``.
+
+    Raises:
+        ValueError: On bad shapes or a negative margin.
+    """
+    bs, bm = _prepare(
+        x_nonmortar_segments,
+        x_mortar_segments,
+        margin,
+        x_nonmortar_segments_2,
+        x_mortar_segments_2,
+    )
+    if bs.shape[0] == 0 or bm.shape[0] == 0:
+        return np.empty((0, 2), dtype=np.int64)
+    centres = np.concatenate([bs, bm]).reshape(-1, 2, 2).mean(axis=2)
+    spread = centres.max(axis=0) - centres.min(axis=0)
+    axis = 0 if spread[0] >= spread[1] else 1
+    out: IntArray = _sweep(bs, bm, axis)
+    return out
+
+
+def candidate_segment_pairs_brute_force(
+    x_nonmortar_segments: FloatArray,
+    x_mortar_segments: FloatArray,
+    margin: float,
+    x_nonmortar_segments_2: FloatArray | None = None,
+    x_mortar_segments_2: FloatArray | None = None,
+) -> IntArray:
+    r"""Reference twin of :func:`candidate_segment_pairs`, testing all :math:`n_s n_m` pairs.
+
+    Args:
+        x_nonmortar_segments: Points of each nonmortar entity. *Shape:* ``(n_s, k, 2)``.
+        x_mortar_segments: Points of each mortar entity. *Shape:* ``(n_m, k', 2)``.
+        margin: Inflation of the nonmortar boxes on every side (``>= 0``).
+        x_nonmortar_segments_2: Optional second configuration of the nonmortar entities.
+        x_mortar_segments_2: Optional second configuration of the mortar entities.
+
+    Returns:
+        Rows ``(nonmortar index, mortar index)``, sorted lexicographically.
+        *Shape:* ``(n_pairs, 2)``, ``int64``.
+    """
+    bs, bm = _prepare(
+        x_nonmortar_segments,
+        x_mortar_segments,
+        margin,
+        x_nonmortar_segments_2,
+        x_mortar_segments_2,
+    )
+    out: IntArray = _brute_force(bs, bm)
+    return out
+
+
+__all__ = ["candidate_segment_pairs", "candidate_segment_pairs_brute_force"]

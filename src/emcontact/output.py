@@ -1,0 +1,110 @@
+"""Files written by a run: history.csv (row by row), VTU/PVD fields, PNG plots, status."""
+
+from __future__ import annotations
+
+from collections.abc import Mapping
+from pathlib import Path
+
+import numpy as np
+
+from emcontact._typing import FloatArray
+from emcontact.assembly.stress import cell_cauchy_stress
+from emcontact.assembly.system import InternalForceAssembler
+from emcontact.integrators.base import State
+from emcontact.io.history import HistoryWriter, history_columns
+from emcontact.io.vtk import VtkSeriesWriter, von_mises
+from emcontact.model import Model
+from emcontact.plotting.history import plot_energies, plot_momenta, plot_newton
+
+_MESHIO_CELL = {"quad4": "quad", "hex8": "hexahedron"}
+
+
+class RunOutput:
+    """Writes the outputs of one run into a folder (created if missing).
+
+    Files: ``history.csv`` (one row per accepted step, flushed as it goes), ``fields.pvd`` with
+    ``fields_*.vtu`` (displacement, velocity, Cauchy and von Mises stress, body id),
+    ``energy.png``, ``momentum.png``, ``newton.png``, and ``status.txt`` (``completed`` or the
+    reason of the failure).
+    """
+
+    def __init__(self, directory: Path, title: str = "", tolerance_note: str = "") -> None:
+        """Prepare the folder; nothing is written before :meth:`start`."""
+        self.directory = Path(directory)
+        self.title = title
+        self.tolerance_note = tolerance_note
+        self._history: HistoryWriter | None = None
+        self._vtk: VtkSeriesWriter | None = None
+        self._last_field_step = -1
+
+    def start(
+        self, model: Model, asm: InternalForceAssembler, state: State, row: Mapping[str, float]
+    ) -> None:
+        """Open the history and write the initial row and fields."""
+        self.directory.mkdir(parents=True, exist_ok=True)
+        self._history = HistoryWriter(self.directory / "history.csv", history_columns(model.dim))
+        self._history.write(row)
+        self._vtk = VtkSeriesWriter(self.directory, "fields")
+        self.write_fields(model, state)
+        self._last_field_step = 0
+
+    def step(
+        self,
+        model: Model,
+        asm: InternalForceAssembler,
+        state: State,
+        row: Mapping[str, float],
+        nominal_step: int,
+        every: int,
+    ) -> None:
+        """Write the history row; fields every ``every`` nominal steps."""
+        assert self._history is not None
+        self._history.write(row)
+        if every > 0 and nominal_step % every == 0 and nominal_step != self._last_field_step:
+            self.write_fields(model, state)
+            self._last_field_step = nominal_step
+
+    def write_fields(self, model: Model, state: State) -> Path:
+        """One VTU with all bodies at ``state``."""
+        assert self._vtk is not None
+        dim = model.dim
+        u = (state.q - model.reference.ravel()).reshape(-1, dim)
+        v = state.v.reshape(-1, dim)
+        blocks = []
+        sig, vm, body_id = [], [], []
+        for k, b in enumerate(model.bodies):
+            blocks.append((_MESHIO_CELL[b.mesh.cell_type.value], b.cells))
+            s = cell_cauchy_stress(b, u)
+            sig.append(s)
+            vm.append(von_mises(s))
+            body_id.append(np.full(b.mesh.n_cells, k, dtype=np.int64))
+        return self._vtk.write(
+            state.t,
+            model.reference,
+            blocks,
+            point_data={"displacement": u, "velocity": v},
+            cell_data={"cauchy_stress": sig, "von_mises": vm, "body": body_id},
+        )
+
+    def finish(
+        self,
+        model: Model,
+        asm: InternalForceAssembler,
+        state: State,
+        history: dict[str, FloatArray],
+        completed: bool,
+        message: str,
+    ) -> None:
+        """Close the history, write the last fields (if not yet written), plots and status."""
+        if self._history is not None:
+            self._history.close()
+        if self._vtk is not None and state.step != 0 and self._vtk.entries[-1][0] != state.t:
+            self.write_fields(model, state)
+        plot_energies(history, self.directory / "energy.png", self.title, self.tolerance_note)
+        plot_momenta(history, self.directory / "momentum.png", model.dim)
+        plot_newton(history, self.directory / "newton.png")
+        status = "completed\n" if completed else f"failed: {message}\n"
+        (self.directory / "status.txt").write_text(status, encoding="utf-8")
+
+
+__all__ = ["RunOutput"]

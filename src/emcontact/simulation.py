@@ -1,0 +1,221 @@
+"""The step loop: from a Model and a Scheme to a time history and field files.
+
+``run`` reads like the algorithm: initial state and diagnostics, then for every step the
+Newton solve (with bounded step halving on failure), diagnostics, history row, field output.
+An unconverged or non-finite step is never accepted.
+"""
+
+from __future__ import annotations
+
+import time as _time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import scipy.sparse as sp
+import scipy.sparse.linalg as spla
+
+from emcontact._typing import FloatArray
+from emcontact.assembly.internal_force import ForceMode
+from emcontact.assembly.system import InternalForceAssembler
+from emcontact.diagnostics.conserved import Conserved, momenta
+from emcontact.errors import ConvergenceError, EmcontactError
+from emcontact.integrators.base import Scheme, State
+from emcontact.integrators.stepper import Stepper
+from emcontact.model import Model
+from emcontact.output import RunOutput
+from emcontact.solvers.linear import make_linear_solver
+from emcontact.solvers.newton import NewtonOptions, StepFailedError, StepReport
+
+
+@dataclass(frozen=True, slots=True)
+class RunSettings:
+    """How to run a model.
+
+    Attributes:
+        time_step: Nominal step dt (> 0).
+        end_time: Final time (>= 0); the last step is shortened to land on it.
+        output_every: Steps between field outputs (0: none).
+        newton: Newton stopping rule and step-cut bound.
+        linear_solver: Linear solver backend name (``auto``, ``pardiso``, ``superlu``).
+    """
+
+    time_step: float
+    end_time: float
+    output_every: int = 10
+    newton: NewtonOptions = field(default_factory=NewtonOptions)
+    linear_solver: str = "auto"
+
+
+@dataclass(frozen=True)
+class Progress:
+    """Progress of a run, passed to the ``progress`` callback after every accepted step."""
+
+    step: int
+    time: float
+    end_time: float
+    newton_iterations: int
+    energy_drift: float
+    elapsed: float
+
+
+@dataclass(frozen=True)
+class Results:
+    """Outcome of a run.
+
+    Attributes:
+        history: Column name -> values per accepted step (row 0 is the initial state).
+        final_state: The last accepted state.
+        completed: Whether end_time was reached.
+        message: Why the run stopped early (empty when completed).
+        output_dir: Where the files went (None without outputs).
+    """
+
+    history: dict[str, FloatArray]
+    final_state: State
+    completed: bool
+    message: str
+    output_dir: Path | None
+
+
+def conserved_quantities(model: Model, assembler: InternalForceAssembler, state: State) -> Conserved:
+    """Energies and momenta of a state, with the model's mass matrix."""
+    T, L, J = momenta(model.mass, state.q, state.v, model.dim)
+    V = assembler.strain_energy(state.q - model.reference.ravel())
+    return Conserved(T, V, L, J)
+
+
+def initial_state(model: Model, scheme: Scheme, stepper: Stepper) -> State:
+    """State at t = 0; the Newmark family also gets a_0 (and lambda_0) from the equations."""
+    m = model.n_constraint_rows
+    lam0 = np.zeros(m)
+    s0 = State(0, 0.0, model.q0.copy(), model.v0.copy(), lam0)
+    if not scheme.needs_acceleration:
+        return s0
+    u0 = model.q0 - model.reference.ravel()
+    f_int, _, bad = stepper.assembler.assemble(ForceMode.ENDPOINT, u0, u0, False)
+    if bad is not None:
+        raise EmcontactError(f"inverted element in body {bad.body!r}, cell {bad.cell} at t = 0")
+    rhs = model.external_force(0.0) - f_int
+    if m:
+        G = sp.vstack([c.jacobian(model.q0, 0.0) for c in model.constraints], format="csr")
+        A = sp.bmat([[model.mass, -G.T], [G, None]], format="csc")
+        x = spla.spsolve(A, np.concatenate([rhs, np.zeros(m)]))
+        a0, lam0 = x[: model.n_dofs], x[model.n_dofs :]
+    else:
+        a0 = spla.spsolve(model.mass.tocsc(), rhs)
+    s0 = State(0, 0.0, s0.q, s0.v, lam0, np.asarray(a0))
+    r0 = stepper.force_term(s0, s0.q, lam0, 0.0)
+    return State(0, 0.0, s0.q, s0.v, lam0, s0.a, r0)
+
+
+def _row(
+    model: Model, state: State, c: Conserved, dt: float, work: float, rep: StepReport | None, cuts: int
+) -> dict[str, float]:
+    row: dict[str, float] = {
+        "step": state.step,
+        "time": state.t,
+        "time_step": dt,
+        "kinetic_energy": c.kinetic_energy,
+        "strain_energy": c.strain_energy,
+        "total_energy": c.total_energy,
+        "external_work": work,
+    }
+    for i, ax in enumerate("xyz"[: model.dim]):
+        row[f"linear_momentum_{ax}"] = float(c.linear_momentum[i])
+    if model.dim == 2:
+        row["angular_momentum_z"] = float(c.angular_momentum[0])
+    else:
+        for i, ax in enumerate("xyz"):
+            row[f"angular_momentum_{ax}"] = float(c.angular_momentum[i])
+    row["newton_iterations"] = rep.iterations if rep else 0
+    row["residual_norm"] = rep.residual_norm if rep else 0.0
+    row["step_cuts"] = cuts
+    return row
+
+
+def _advance(
+    stepper: Stepper, state: State, dt: float, max_cuts: int, level: int = 0
+) -> list[tuple[State, StepReport, float, int]]:
+    """Advance by dt, halving (recursively, at most ``max_cuts`` levels) on failure."""
+    try:
+        new, rep = stepper.step(state, dt)
+        return [(new, rep, dt, level)]
+    except StepFailedError as exc:
+        if level >= max_cuts:
+            raise ConvergenceError(
+                f"step from t = {state.t:.6g} failed after {level} step cuts "
+                f"(dt = {dt:.3e}): {exc.reason}"
+            ) from exc
+        first = _advance(stepper, state, 0.5 * dt, max_cuts, level + 1)
+        second = _advance(stepper, first[-1][0], 0.5 * dt, max_cuts, level + 1)
+        return first + second
+
+
+def run(
+    model: Model,
+    scheme: Scheme,
+    settings: RunSettings,
+    output: RunOutput | None = None,
+    progress: Callable[[Progress], None] | None = None,
+) -> Results:
+    """Integrate ``model`` from t = 0 to ``settings.end_time``.
+
+    Args:
+        model: The assembled model.
+        scheme: Time-integration scheme.
+        settings: Step size, end time, output cadence, Newton options, linear solver.
+        output: Where to write history, fields and plots (None: in memory only).
+        progress: Called after every accepted step.
+
+    Returns:
+        The :class:`Results`. A failure mid-run (Newton exhausted its step cuts) ends the run
+        with ``completed = False`` and the reason in ``message``; everything up to the last
+        accepted step is kept (and written).
+    """
+    solver = make_linear_solver(settings.linear_solver)
+    stepper = Stepper(model, scheme, solver, settings.newton)
+    asm = stepper.assembler
+    state = initial_state(model, scheme, stepper)
+    c0 = conserved_quantities(model, asm, state)
+    work = 0.0
+    rows = [_row(model, state, c0, 0.0, 0.0, None, 0)]
+    if output is not None:
+        output.start(model, asm, state, rows[0])
+    e0 = abs(c0.total_energy) or 1.0
+    dt = settings.time_step
+    end = settings.end_time
+    n_steps = int(np.ceil(end / dt - 1e-9)) if end > 0 else 0
+    t_start = _time.perf_counter()
+    message = ""
+    completed = True
+    try:
+        for k in range(n_steps):
+            t_target = min((k + 1) * dt, end)
+            for new, rep, h, cuts in _advance(
+                stepper, state, t_target - state.t, settings.newton.max_step_cuts
+            ):
+                state = new
+                work += rep.work
+                c = conserved_quantities(model, asm, state)
+                row = _row(model, state, c, h, work, rep, cuts)
+                rows.append(row)
+                if output is not None:
+                    output.step(model, asm, state, row, k + 1, settings.output_every)
+                if progress is not None:
+                    drift = (c.total_energy - work - c0.total_energy) / e0
+                    progress(
+                        Progress(state.step, state.t, end, rep.iterations, drift,
+                                 _time.perf_counter() - t_start)
+                    )  # fmt: skip
+    except (ConvergenceError, EmcontactError) as exc:
+        completed = False
+        message = str(exc)
+    history = {k: np.array([r[k] for r in rows], dtype=np.float64) for k in rows[0]}
+    if output is not None:
+        output.finish(model, asm, state, history, completed, message)
+    return Results(history, state, completed, message, output.directory if output else None)
+
+
+__all__ = ["Progress", "Results", "RunSettings", "conserved_quantities", "initial_state", "run"]

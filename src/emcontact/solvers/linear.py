@@ -1,0 +1,747 @@
+"""Sparse direct solvers for the Newton systems.
+
+The Newton matrix of a contact step is a real, non-symmetric sparse saddle-point matrix
+
+.. code-block:: text
+
+    [ K   -G^T ] [du ]   [ r_u ]
+    [ H    0   ] [dλ ] = [ r_λ ]
+
+(finite-element tangent ``K`` plus Lagrange multiplier rows). Within one Newton loop the sparsity
+pattern usually stays fixed while the values change, so the solvers split the work into
+
+* :meth:`SparseDirectSolver.analyse` -- symbolic analysis (fill-reducing ordering) of a pattern,
+* :meth:`SparseDirectSolver.factor` -- numeric factorisation; it re-analyses by itself when the
+  pattern (``indptr``/``indices``) differs from the analysed one,
+* :meth:`SparseDirectSolver.solve` -- forward/backward substitution for one or more right-hand
+  sides.
+
+Two backends exist: Intel MKL PARDISO through the ``pypardiso`` package (fast, multi-threaded,
+real analysis reuse) and SciPy's SuperLU (always available). :func:`make_linear_solver` picks one.
+
+Every solution is checked: a non-finite entry, or a relative residual
+``||A x - b|| / ||b||`` above the solver's ``residual_tol``, raises
+:class:`~emcontact.errors.SolverError`, as does a singular factorisation.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import functools
+import time
+import weakref
+from dataclasses import dataclass, fields
+from enum import StrEnum
+from typing import Any, Final, Protocol, Self, runtime_checkable
+
+import numpy as np
+import scipy.sparse as sp
+import scipy.sparse.linalg as spla
+from numpy.typing import NDArray
+from scipy.sparse import csr_matrix
+
+from emcontact._typing import FloatArray, IntArray
+from emcontact.errors import SolverError
+
+SINGULAR_HINT: Final = "(is every body held against rigid motion in a static solve?)"
+"""Hint appended to every 'singular matrix' message."""
+
+DEFAULT_RESIDUAL_TOL: Final = 1e-6
+"""Default bound on the relative residual ``||A x - b|| / ||b||`` of an accepted solution."""
+
+_INT32_MAX: Final = np.iinfo(np.int32).max
+
+
+class LinearSolverKind(StrEnum):
+    """Sparse direct solver backends."""
+
+    AUTO = "auto"
+    """PARDISO when pypardiso is importable and works, else SuperLU."""
+    PARDISO = "pardiso"
+    """Intel MKL PARDISO through pypardiso (real non-symmetric, mtype 11)."""
+    SUPERLU = "superlu"
+    """SciPy's SuperLU (``scipy.sparse.linalg.splu``)."""
+
+
+@dataclass
+class SolverStats:
+    """Call counts and accumulated wall-clock seconds of one solver object.
+
+    Attributes:
+        n_analyse: Symbolic analyses done (explicit ones and those triggered by a pattern
+            change in :meth:`SparseDirectSolver.factor`).
+        n_factor: Numeric factorisations.
+        n_solve: Solve calls (one call may carry several right-hand sides).
+        t_analyse: Seconds spent in analyses.
+        t_factor: Seconds spent in factorisations (an analysis triggered by ``factor`` is
+            counted in ``t_analyse``, not here).
+        t_solve: Seconds spent in solves, including the residual check.
+        factor_nnz: Non-zeros of the last factorisation (``L`` plus ``U``), 0 before the first.
+    """
+
+    n_analyse: int = 0
+    n_factor: int = 0
+    n_solve: int = 0
+    t_analyse: float = 0.0
+    t_factor: float = 0.0
+    t_solve: float = 0.0
+    factor_nnz: int = 0
+
+    def reset(self) -> None:
+        """Set every counter and timer back to zero."""
+        for f in fields(self):
+            setattr(self, f.name, f.default)
+
+
+@runtime_checkable
+class SparseDirectSolver(Protocol):
+    """What the Newton solver needs from a sparse direct solver.
+
+    A solver object holds at most one analysis and one factorisation at a time. The matrix
+    passed to :meth:`factor` is copied, so the caller may overwrite its values afterwards
+    (e.g. while assembling the next Newton matrix).
+    """
+
+    @property
+    def name(self) -> str:
+        """Short backend name (``"pardiso"``, ``"superlu"``)."""
+        ...
+
+    @property
+    def stats(self) -> SolverStats:
+        """Counters and timings of this solver object."""
+        ...
+
+    def analyse(self, A: csr_matrix) -> None:
+        """Symbolic analysis of the sparsity pattern of ``A``.
+
+        Args:
+            A: Square sparse matrix, shape (n, n). Converted to CSR float64 if needed.
+
+        Raises:
+            SolverError: The pattern is structurally singular (an empty row or column) or the
+                backend failed.
+        """
+        ...
+
+    def factor(self, A: csr_matrix) -> None:
+        """Numeric factorisation of ``A``, re-analysing first if its pattern changed.
+
+        Args:
+            A: Square sparse matrix, shape (n, n).
+
+        Raises:
+            SolverError: ``A`` is singular or the backend failed.
+        """
+        ...
+
+    def solve(self, b: FloatArray) -> FloatArray:
+        """Solve ``A x = b`` with the last factorised ``A``.
+
+        Args:
+            b: Right-hand side(s), shape (n,) or (n, k).
+
+        Returns:
+            The solution, same shape as ``b``.
+
+        Raises:
+            SolverError: No factorisation yet, or the solution is non-finite or inaccurate
+                (singular or nearly singular matrix).
+        """
+        ...
+
+    def close(self) -> None:
+        """Release the factorisation and any memory held by the backend."""
+        ...
+
+
+# ---------------------------------------------------------------------------------------------
+# shared machinery
+# ---------------------------------------------------------------------------------------------
+
+
+def _singular(backend: str, detail: str) -> SolverError:
+    return SolverError(f"the Newton matrix is singular {SINGULAR_HINT} [{backend}: {detail}]")
+
+
+def _prepare_matrix(A: Any) -> csr_matrix:
+    """Own canonical CSR float64 copy of ``A`` (sorted indices, no duplicates).
+
+    Explicit zeros are kept, so that a pattern with explicitly stored zeros stays stable.
+    """
+    if not sp.issparse(A):
+        raise TypeError(f"expected a scipy sparse matrix, got {type(A).__name__}")
+    if A.ndim != 2 or A.shape[0] != A.shape[1]:
+        raise ValueError(f"the matrix must be square, got shape {A.shape}")
+    if np.iscomplexobj(A.data):
+        raise TypeError("complex matrices are not supported")
+    C = csr_matrix(A, dtype=np.float64, copy=True)
+    C.sum_duplicates()  # sorts indices, merges duplicates, keeps explicit zeros
+    return C
+
+
+def _check_structure(A: csr_matrix, backend: str) -> None:
+    """Raise a 'singular' SolverError when ``A`` has a structurally empty row or column."""
+    n = A.shape[0]
+    if n == 0:
+        raise ValueError("the matrix is empty (shape (0, 0))")
+    empty_rows = np.flatnonzero(np.diff(A.indptr) == 0)
+    if empty_rows.size:
+        raise _singular(backend, f"{empty_rows.size} empty row(s), first: row {int(empty_rows[0])}")
+    col_count = np.bincount(A.indices, minlength=n)
+    empty_cols = np.flatnonzero(col_count == 0)
+    if empty_cols.size:
+        raise _singular(
+            backend, f"{empty_cols.size} empty column(s), first: column {int(empty_cols[0])}"
+        )
+
+
+class _DirectSolverBase:
+    """Pattern bookkeeping, statistics and solution checks shared by the backends."""
+
+    name: str = ""
+
+    def __init__(self, *, residual_tol: float | None = DEFAULT_RESIDUAL_TOL) -> None:
+        if residual_tol is not None and not residual_tol > 0.0:
+            raise ValueError(f"residual_tol must be positive or None, got {residual_tol}")
+        self.residual_tol = residual_tol
+        self.stats = SolverStats()
+        self._pattern: tuple[IntArray, IntArray] | None = None  # (indptr, indices) analysed
+        self._A: csr_matrix | None = None  # own copy of the factorised matrix
+
+    # -- backend hooks -----------------------------------------------------------------------
+
+    def _do_analyse(self, A: csr_matrix) -> None:
+        raise NotImplementedError
+
+    def _do_factor(self, A: csr_matrix) -> int:
+        """Factorise; return nnz(L) + nnz(U)."""
+        raise NotImplementedError
+
+    def _do_solve(self, b: FloatArray) -> FloatArray:
+        raise NotImplementedError
+
+    def _do_release(self) -> None:
+        """Drop the analysis and factorisation held by the backend."""
+
+    def _retry_after_bad_solution(self) -> bool:
+        """Try to repair an inaccurate solution (return True if :meth:`_do_solve` may retry)."""
+        return False
+
+    # -- public interface --------------------------------------------------------------------
+
+    @property
+    def n(self) -> int:
+        """Size of the analysed pattern (0 before the first analysis)."""
+        return 0 if self._pattern is None else len(self._pattern[0]) - 1
+
+    def analyse(self, A: csr_matrix) -> None:
+        """Symbolic analysis of the sparsity pattern of ``A``.
+
+        Args:
+            A: Square sparse matrix, shape (n, n). Converted to CSR float64 if needed.
+
+        Raises:
+            SolverError: The pattern is structurally singular (an empty row or column) or the
+                backend failed.
+        """
+        self._analyse_prepared(_prepare_matrix(A))
+
+    def factor(self, A: csr_matrix) -> None:
+        """Numeric factorisation of ``A``, re-analysing first if its pattern changed.
+
+        Args:
+            A: Square sparse matrix, shape (n, n). Copied; the caller may change it afterwards.
+
+        Raises:
+            SolverError: ``A`` is singular, has non-finite values, or the backend failed.
+        """
+        t0 = time.perf_counter()
+        C = _prepare_matrix(A)
+        if not np.all(np.isfinite(C.data)):
+            raise SolverError(f"{self.name}: the Newton matrix contains non-finite values")
+        t_an = 0.0
+        if not self.has_pattern(C):
+            t_an = self._analyse_prepared(C)
+        self._A = None
+        nnz = self._do_factor(C)
+        self._A = C
+        self.stats.n_factor += 1
+        self.stats.factor_nnz = nnz
+        self.stats.t_factor += time.perf_counter() - t0 - t_an
+
+    def solve(self, b: FloatArray) -> FloatArray:
+        """Solve ``A x = b`` with the last factorised ``A``.
+
+        Args:
+            b: Right-hand side(s), shape (n,) or (n, k).
+
+        Returns:
+            The solution, shape of ``b``.
+
+        Raises:
+            SolverError: No factorisation yet, or the solution is non-finite or its relative
+                residual exceeds ``residual_tol`` (singular or nearly singular matrix).
+            ValueError: ``b`` has the wrong shape.
+        """
+        if self._A is None:
+            raise SolverError(f"{self.name}: solve() called before a successful factor()")
+        t0 = time.perf_counter()
+        rhs = np.asarray(b, dtype=np.float64)
+        n = self._A.shape[0]
+        if rhs.ndim not in (1, 2) or rhs.shape[0] != n:
+            raise ValueError(f"right-hand side of shape {rhs.shape} does not fit a {n}x{n} matrix")
+        try:
+            x = self._do_solve(rhs)
+            problem = self._solution_problem(rhs, x)
+            if problem is not None and self._retry_after_bad_solution():
+                x = self._do_solve(rhs)
+                problem = self._solution_problem(rhs, x)
+            if problem is not None:
+                raise _singular(self.name, problem)
+        finally:
+            self.stats.n_solve += 1
+            self.stats.t_solve += time.perf_counter() - t0
+        return x
+
+    def close(self) -> None:
+        """Release the analysis, the factorisation and any backend memory (idempotent)."""
+        self._do_release()
+        self._pattern = None
+        self._A = None
+
+    def has_pattern(self, A: csr_matrix) -> bool:
+        """Whether ``A`` (canonical CSR) has the analysed sparsity pattern."""
+        if self._pattern is None:
+            return False
+        indptr, indices = self._pattern
+        return bool(
+            A.shape[0] == len(indptr) - 1
+            and A.nnz == len(indices)
+            and np.array_equal(A.indptr, indptr)
+            and np.array_equal(A.indices, indices)
+        )
+
+    def __enter__(self) -> Self:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+    # -- helpers -----------------------------------------------------------------------------
+
+    def _analyse_prepared(self, A: csr_matrix) -> float:
+        """Analyse a canonical CSR copy; return the seconds spent."""
+        t0 = time.perf_counter()
+        _check_structure(A, self.name)
+        self._A = None
+        self._pattern = None
+        self._do_analyse(A)
+        self._pattern = (
+            np.array(A.indptr, dtype=np.int64),
+            np.array(A.indices, dtype=np.int64),
+        )
+        dt = time.perf_counter() - t0
+        self.stats.n_analyse += 1
+        self.stats.t_analyse += dt
+        return dt
+
+    def _solution_problem(self, b: FloatArray, x: FloatArray) -> str | None:
+        """Describe what is wrong with ``x`` as a solution of ``A x = b`` (None: nothing)."""
+        if not np.all(np.isfinite(x)):
+            return "the solution contains non-finite values"
+        if self.residual_tol is None:
+            return None
+        assert self._A is not None
+        r = np.asarray(self._A @ x, dtype=np.float64) - b
+        r_norm = np.linalg.norm(r, axis=0)
+        b_norm = np.linalg.norm(b, axis=0)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            rel = np.where(b_norm > 0.0, r_norm / np.where(b_norm > 0.0, b_norm, 1.0), r_norm)
+        worst = float(np.max(rel))
+        if not worst <= self.residual_tol:
+            return f"relative residual {worst:.2e} exceeds {self.residual_tol:.1e}"
+        return None
+
+
+# ---------------------------------------------------------------------------------------------
+# SuperLU
+# ---------------------------------------------------------------------------------------------
+
+SUPERLU_ORDERINGS: Final = ("COLAMD", "MMD_ATA", "MMD_AT_PLUS_A", "NATURAL")
+"""Column orderings accepted by :class:`SuperLUSolver`."""
+
+
+class SuperLUSolver(_DirectSolverBase):
+    """SciPy's SuperLU (``scipy.sparse.linalg.splu``) with partial pivoting.
+
+    SuperLU has no separate symbolic phase in SciPy: the fill-reducing column ordering is
+    computed inside every :meth:`factor` call. :meth:`analyse` therefore only checks the
+    pattern for empty rows and columns and records it; ``stats.t_factor`` includes the
+    ordering.
+
+    The default ordering is ``COLAMD``: on 3D FE-like saddle-point matrices (27-point stencil,
+    3 dofs per node, about 2 000 to 36 000 unknowns) it factorised 1.2 to 1.7 times faster
+    than ``MMD_ATA`` with less fill. ``MMD_AT_PLUS_A`` is competitive for large structurally
+    symmetric problems.
+
+    Args:
+        permc_spec: Column ordering, one of :data:`SUPERLU_ORDERINGS`.
+        residual_tol: Bound on the relative residual of an accepted solution; None disables
+            the residual check (the non-finite check stays).
+    """
+
+    name = "superlu"
+
+    def __init__(
+        self,
+        permc_spec: str = "COLAMD",
+        *,
+        residual_tol: float | None = DEFAULT_RESIDUAL_TOL,
+    ) -> None:
+        super().__init__(residual_tol=residual_tol)
+        spec = permc_spec.upper()
+        if spec not in SUPERLU_ORDERINGS:
+            raise ValueError(
+                f"unknown SuperLU ordering {permc_spec!r}; choose one of {SUPERLU_ORDERINGS}"
+            )
+        self.permc_spec = spec
+        self._lu: Any = None
+
+    def _do_analyse(self, A: csr_matrix) -> None:
+        self._lu = None
+
+    def _do_factor(self, A: csr_matrix) -> int:
+        self._lu = None
+        try:
+            lu = spla.splu(A.tocsc(), permc_spec=self.permc_spec)
+        except RuntimeError as exc:  # "Factor is exactly singular"
+            raise _singular(self.name, str(exc)) from exc
+        except MemoryError as exc:
+            raise SolverError(f"{self.name}: out of memory in the factorisation") from exc
+        self._lu = lu
+        return int(lu.L.nnz + lu.U.nnz)
+
+    def _do_solve(self, b: FloatArray) -> FloatArray:
+        return np.asarray(self._lu.solve(b), dtype=np.float64)
+
+    def _do_release(self) -> None:
+        self._lu = None
+
+
+# ---------------------------------------------------------------------------------------------
+# PARDISO
+# ---------------------------------------------------------------------------------------------
+
+_PARDISO_ERRORS: Final = {
+    -1: "input inconsistent",
+    -2: "not enough memory",
+    -3: "reordering problem",
+    -4: "zero pivot, numerical factorization or iterative refinement problem",
+    -5: "unclassified (internal) error",
+    -6: "reordering failed",
+    -7: "diagonal matrix is singular",
+    -8: "32-bit integer overflow problem",
+    -9: "not enough memory for out-of-core solver",
+    -10: "error opening out-of-core files",
+    -11: "read/write error with out-of-core files",
+    -12: "pardiso_64 called from 32-bit library",
+    -13: "interrupted by the mkl_progress callback",
+}
+
+_PHASE_ANALYSE: Final = 11
+_PHASE_FACTOR: Final = 22
+_PHASE_SOLVE: Final = 33
+_PHASE_RELEASE_ALL: Final = -1
+
+
+def _pardiso_iparm() -> NDArray[np.int32]:
+    """PARDISO control parameters for real non-symmetric saddle-point matrices (0-based)."""
+    iparm = np.zeros(64, dtype=np.int32)
+    iparm[0] = 1  # use the values below instead of the defaults
+    iparm[1] = 2  # nested dissection (METIS) ordering
+    iparm[3] = 0  # no iterative (CGS) solve
+    iparm[4] = 0  # no user permutation
+    iparm[5] = 0  # write the solution to x, keep b
+    iparm[7] = 0  # iterative refinement: automatic (2 steps when pivots were perturbed)
+    iparm[9] = 13  # pivot perturbation 1e-13
+    iparm[10] = 1  # nonsymmetric scaling (computed in the analysis) ...
+    iparm[12] = 1  # ... with maximum weighted matching: needed for the zero (2,2) block
+    iparm[17] = -1  # report nnz of the factors
+    iparm[23] = 0  # classic parallel factorization
+    iparm[24] = 0  # parallel forward/backward solve
+    iparm[26] = 0  # no matrix checker (the input is validated in Python)
+    iparm[27] = 0  # double precision
+    iparm[34] = 0  # one-based ia/ja
+    iparm[36] = 0  # CSR storage
+    iparm[59] = 0  # in-core
+    return iparm
+
+
+def _pardiso_call(
+    ps: Any,
+    phase: int,
+    n: int,
+    a: FloatArray,
+    ia: Any,
+    ja: Any,
+    b: FloatArray,
+    x: FloatArray,
+    nrhs: int = 1,
+) -> int:
+    """One call of MKL ``pardiso`` through pypardiso's ctypes binding; return the error code.
+
+    pypardiso's own ``_call_pardiso`` rebuilds the one-based index arrays on every call; here
+    they are built once per pattern (``ia``, ``ja``: int32, one-based).
+    """
+    c_int32_p = ctypes.POINTER(ctypes.c_int32)
+    c_double_p = ctypes.POINTER(ctypes.c_double)
+    error = ctypes.c_int32(0)
+    ps._mkl_pardiso(
+        ps.pt.ctypes.data_as(ctypes.POINTER(ps._pt_type[0])),  # pt: internal handle
+        ctypes.byref(ctypes.c_int32(1)),  # maxfct
+        ctypes.byref(ctypes.c_int32(1)),  # mnum
+        ctypes.byref(ctypes.c_int32(ps.mtype)),  # mtype
+        ctypes.byref(ctypes.c_int32(phase)),  # phase
+        ctypes.byref(ctypes.c_int32(n)),  # n
+        a.ctypes.data_as(c_double_p),  # a
+        ia.ctypes.data_as(c_int32_p),  # ia
+        ja.ctypes.data_as(c_int32_p),  # ja
+        ps.perm.ctypes.data_as(c_int32_p),  # perm (unused, iparm[4] = 0)
+        ctypes.byref(ctypes.c_int32(nrhs)),  # nrhs
+        ps.iparm.ctypes.data_as(c_int32_p),  # iparm
+        ctypes.byref(ctypes.c_int32(0)),  # msglvl
+        b.ctypes.data_as(c_double_p),  # b
+        x.ctypes.data_as(c_double_p),  # x
+        ctypes.byref(error),  # error
+    )
+    return int(error.value)
+
+
+def _pardiso_release(ps: Any) -> None:
+    """Free all PARDISO memory behind ``ps.pt`` (phase -1); no-op when nothing is held."""
+    if not np.any(ps.pt):
+        return
+    one = np.ones(1, dtype=np.int32)
+    dummy = np.zeros(1, dtype=np.float64)
+    _pardiso_call(ps, _PHASE_RELEASE_ALL, 0, dummy, one, one, dummy, dummy.copy())
+    ps.pt[:] = 0
+
+
+class PardisoSolver(_DirectSolverBase):
+    """Intel MKL PARDISO (real non-symmetric, mtype 11) through pypardiso.
+
+    :meth:`analyse` runs PARDISO phase 11 (METIS ordering, symbolic factorisation, and the
+    weighted matching and scaling that handle the zero multiplier block); :meth:`factor` runs
+    phase 22 and re-runs phase 11 only when the pattern changes; :meth:`solve` runs phase 33.
+    Zero pivots are perturbed (1e-13) rather than reported; the result is then improved by
+    iterative refinement and checked by the residual test.
+
+    The matching and scaling are computed from the values seen by the analysis. If a later
+    factorisation with the same pattern but very different values gives an inaccurate
+    solution, the solver re-runs the analysis with the current values once before it gives up.
+
+    The MKL memory is released (phase -1) by :meth:`close`, when the object is garbage
+    collected, and at interpreter exit. The number of threads follows MKL
+    (``MKL_NUM_THREADS``).
+
+    Args:
+        residual_tol: Bound on the relative residual of an accepted solution; None disables
+            the residual check (the non-finite check stays).
+
+    Raises:
+        SolverError: pypardiso is not installed or MKL cannot be loaded.
+    """
+
+    name = "pardiso"
+
+    def __init__(self, *, residual_tol: float | None = DEFAULT_RESIDUAL_TOL) -> None:
+        super().__init__(residual_tol=residual_tol)
+        try:
+            from pypardiso.pardiso_wrapper import PyPardisoSolver
+        except ImportError as exc:
+            raise SolverError(
+                "the PARDISO linear solver needs the 'pypardiso' package (Intel MKL): "
+                "install it with 'pip install pypardiso', or choose linear solver 'superlu'"
+            ) from exc
+        try:
+            ps = PyPardisoSolver(mtype=11)
+        except (ImportError, OSError) as exc:
+            raise SolverError(
+                f"the PARDISO linear solver could not load Intel MKL ({exc}); "
+                "set PYPARDISO_MKL_RT to the mkl_rt library, or choose linear solver 'superlu'"
+            ) from exc
+        ps.set_matrix_type(11)
+        ps.iparm[:] = _pardiso_iparm()
+        ps.perm = np.zeros(1, dtype=np.int32)
+        self._ps: Any = ps
+        self._ia: Any = None  # one-based int32 indptr of the analysed pattern
+        self._ja: Any = None  # one-based int32 indices of the analysed pattern
+        self._analysed_values: FloatArray | None = None  # values seen by the last analysis
+        self._analysis_matches_values = False
+        self._finalizer = weakref.finalize(self, _pardiso_release, ps)
+
+    @property
+    def perturbed_pivots(self) -> int:
+        """Pivots perturbed in the last factorisation (PARDISO ``iparm[13]``)."""
+        return int(self._ps.iparm[13])
+
+    @property
+    def refinement_steps(self) -> int:
+        """Iterative refinement steps done in the last solve (PARDISO ``iparm[6]``)."""
+        return int(self._ps.iparm[6])
+
+    def _check(self, error: int, what: str) -> None:
+        if error == 0:
+            return
+        text = _PARDISO_ERRORS.get(error, "unknown error")
+        if error in (-4, -7):
+            raise _singular(self.name, f"{what}: error {error}, {text}")
+        raise SolverError(f"{self.name}: {what} failed with error {error} ({text})")
+
+    def _do_analyse(self, A: csr_matrix) -> None:
+        if A.nnz >= _INT32_MAX or A.shape[0] >= _INT32_MAX:
+            raise SolverError(f"{self.name}: the matrix is too large for 32-bit PARDISO indices")
+        self._do_release()
+        if not self._finalizer.alive:
+            self._finalizer = weakref.finalize(self, _pardiso_release, self._ps)
+        ia = (A.indptr + 1).astype(np.int32)
+        ja = (A.indices + 1).astype(np.int32)
+        n = A.shape[0]
+        dummy = np.zeros(n, dtype=np.float64)
+        error = _pardiso_call(self._ps, _PHASE_ANALYSE, n, A.data, ia, ja, dummy, dummy.copy())
+        if error != 0:
+            _pardiso_release(self._ps)
+        self._check(error, "analysis (phase 11)")
+        self._ia, self._ja = ia, ja
+        self._analysed_values = A.data.copy()
+
+    def _do_factor(self, A: csr_matrix) -> int:
+        # The matching and scaling of the analysis fit these values only if they are the same.
+        self._analysis_matches_values = self._analysed_values is not None and bool(
+            np.array_equal(A.data, self._analysed_values)
+        )
+        n = A.shape[0]
+        dummy = np.zeros(n, dtype=np.float64)
+        error = _pardiso_call(
+            self._ps, _PHASE_FACTOR, n, A.data, self._ia, self._ja, dummy, dummy.copy()
+        )
+        self._check(error, "numerical factorisation (phase 22)")
+        return int(self._ps.iparm[17])
+
+    def _do_solve(self, b: FloatArray) -> FloatArray:
+        assert self._A is not None
+        n = self._A.shape[0]
+        rhs = np.array(b, dtype=np.float64, order="F", copy=True)
+        x = np.zeros_like(rhs, order="F")
+        nrhs = 1 if rhs.ndim == 1 else rhs.shape[1]
+        if nrhs == 0:
+            return np.zeros(b.shape, dtype=np.float64)
+        error = _pardiso_call(
+            self._ps, _PHASE_SOLVE, n, self._A.data, self._ia, self._ja, rhs, x, nrhs
+        )
+        self._check(error, "solve (phase 33)")
+        return np.ascontiguousarray(x)
+
+    def _retry_after_bad_solution(self) -> bool:
+        if self._analysis_matches_values or self._A is None:
+            return False
+        # Re-analyse with the current values and factorise again; the time is booked as
+        # analysis and factorisation, not as solve.
+        A = self._A
+        t_an = self._analyse_prepared(A)
+        t0 = time.perf_counter()
+        self._A = None
+        self.stats.factor_nnz = self._do_factor(A)
+        self._A = A
+        t_fa = time.perf_counter() - t0
+        self.stats.n_factor += 1
+        self.stats.t_factor += t_fa
+        self.stats.t_solve -= t_an + t_fa
+        return True
+
+    def _do_release(self) -> None:
+        _pardiso_release(self._ps)
+        self._ia = self._ja = None
+        self._analysed_values = None
+        self._analysis_matches_values = False
+
+
+# ---------------------------------------------------------------------------------------------
+# factory
+# ---------------------------------------------------------------------------------------------
+
+
+@functools.cache
+def pardiso_available() -> bool:
+    """Whether PARDISO can be used here: pypardiso imports and a tiny saddle system solves.
+
+    The check runs once per process; the answer is cached.
+    """
+    A = csr_matrix(
+        np.array(
+            [
+                [4.0, 1.0, 0.0, -1.0],
+                [-1.0, 4.0, 1.0, 0.0],
+                [0.0, -1.0, 4.0, -1.0],
+                [1.0, 0.0, 1.0, 0.0],
+            ]
+        )
+    )
+    x_ref = np.array([1.0, -2.0, 3.0, 0.5])
+    b = A @ x_ref
+    try:
+        solver = PardisoSolver()
+        try:
+            solver.factor(A)
+            x = solver.solve(b)
+        finally:
+            solver.close()
+    except Exception:
+        return False
+    return bool(np.allclose(x, x_ref, rtol=1e-10, atol=1e-12))
+
+
+def make_linear_solver(
+    kind: LinearSolverKind | str = LinearSolverKind.AUTO,
+    *,
+    residual_tol: float | None = DEFAULT_RESIDUAL_TOL,
+) -> SparseDirectSolver:
+    """Create a sparse direct solver.
+
+    Args:
+        kind: Backend; ``"auto"`` picks PARDISO when pypardiso is installed and passes a small
+            smoke solve (checked once per process), else SuperLU.
+        residual_tol: Bound on the relative residual ``||A x - b|| / ||b||`` of an accepted
+            solution; None disables the residual check.
+
+    Returns:
+        A fresh solver object.
+
+    Raises:
+        SolverError: Unknown ``kind``, or PARDISO asked for explicitly but not usable.
+    """
+    try:
+        k = LinearSolverKind(str(kind).strip().lower())
+    except ValueError:
+        choices = ", ".join(repr(str(m)) for m in LinearSolverKind)
+        raise SolverError(f"unknown linear solver {kind!r}; choose one of {choices}") from None
+    if k is LinearSolverKind.AUTO:
+        k = LinearSolverKind.PARDISO if pardiso_available() else LinearSolverKind.SUPERLU
+    if k is LinearSolverKind.PARDISO:
+        return PardisoSolver(residual_tol=residual_tol)
+    return SuperLUSolver(residual_tol=residual_tol)
+
+
+__all__ = [
+    "DEFAULT_RESIDUAL_TOL",
+    "SINGULAR_HINT",
+    "SUPERLU_ORDERINGS",
+    "LinearSolverKind",
+    "PardisoSolver",
+    "SolverStats",
+    "SparseDirectSolver",
+    "SuperLUSolver",
+    "make_linear_solver",
+    "pardiso_available",
+]

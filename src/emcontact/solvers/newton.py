@@ -1,0 +1,59 @@
+"""Newton options and per-step reports."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+
+@dataclass(frozen=True, slots=True)
+class NewtonOptions:
+    """Newton stopping rule.
+
+    A step has converged when, at the same iterate,
+
+    * ||R|| <= residual_tolerance * F_ref, with F_ref the largest norm among the terms that
+      balance in R (inertia, internal, external and constraint forces), and
+    * ||Phi|| <= increment_tolerance * L and the last increment ||dq|| <= increment_tolerance * L,
+      with L the diagonal of the model's reference bounding box.
+
+    Attributes:
+        residual_tolerance: Relative force tolerance.
+        increment_tolerance: Relative position tolerance.
+        max_iterations: Newton iterations before the step counts as failed.
+        max_step_cuts: How many times a failed step is retried with half the step.
+    """
+
+    residual_tolerance: float = 1e-10
+    increment_tolerance: float = 1e-10
+    max_iterations: int = 30
+    max_step_cuts: int = 4
+
+
+@dataclass(frozen=True, slots=True)
+class StepReport:
+    """What one accepted step did.
+
+    Attributes:
+        iterations: Newton iterations (linear solves).
+        residual_norm: ||R|| at the accepted iterate (force units).
+        residual_reference: F_ref used in the stopping rule.
+        constraint_norm: ||Phi|| at the accepted iterate.
+        work: Work of loads and constraint forces over the step, (f_ext + F^T lambda) . dq.
+    """
+
+    iterations: int
+    residual_norm: float
+    residual_reference: float
+    constraint_norm: float
+    work: float
+
+
+class StepFailedError(Exception):
+    """A step did not converge (internal: triggers a step cut)."""
+
+    def __init__(self, reason: str) -> None:
+        self.reason = reason
+        super().__init__(reason)
+
+
+__all__ = ["NewtonOptions", "StepFailedError", "StepReport"]
