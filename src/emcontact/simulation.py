@@ -174,7 +174,9 @@ def run(
         with ``completed = False`` and the reason in ``message``; everything up to the last
         accepted step is kept (and written).
     """
-    solver = make_linear_solver(settings.linear_solver)
+    solver = make_linear_solver(
+        settings.linear_solver, size_hint=model.n_dofs + model.n_constraint_rows
+    )
     stepper = Stepper(model, scheme, solver, settings.newton)
     asm = stepper.assembler
     state = initial_state(model, scheme, stepper)

@@ -26,7 +26,7 @@ from __future__ import annotations
 from enum import IntEnum
 
 import numpy as np
-from numba import njit, prange
+from numba import get_num_threads, njit, prange
 
 from emcontact.materials.base import (
     algorithmic_stress,
@@ -81,17 +81,20 @@ def _det(F):  # type: ignore[no-untyped-def]
     )
 
 
-@njit(cache=True, parallel=True)
-def element_forces(  # type: ignore[no-untyped-def]
-    mode, model, lam, mu, cells, dNdX, wdV, ua, ub, want_tangent, fe, ke, status
-):
-    """Per-cell forces ``fe`` (n_cells, n_en*dim) and tangents ``ke`` (n_cells, n_en*dim, n_en*dim).
+def _make_element_forces(DIM: int, NEN: int):  # type: ignore[no-untyped-def]
+    """Element kernel with the dimension and node count as compile-time constants."""
+    NV = 3 if DIM == 2 else 6
+    NE = NEN * DIM
+    VI = (0, 1, 0) if DIM == 2 else (0, 1, 2, 0, 1, 0)
+    VJ = (0, 1, 1) if DIM == 2 else (0, 1, 2, 1, 2, 2)
 
-    ``ua``, ``ub``: nodal displacements of the two configurations, *shape* ``(n_nodes, dim)``.
-    ``status[c]`` is set to 1 when det F <= 0 (or the material rejects C) at a Gauss point.
-    """
-    n_cells, n_qp, nen, dim = dNdX.shape
-    for c in prange(n_cells):
+    @njit(cache=True)
+    def _cells_range(c0, c1, mode, model, lam, mu, cells, dNdX, wdV, ua, ub, want_tangent, fe, ke, status):  # type: ignore[no-untyped-def]
+        dim = DIM
+        nen = NEN
+        nv = NV
+        ne = NE
+        n_qp = wdV.shape[1]
         Fa = np.empty((dim, dim))
         Fb = np.empty((dim, dim))
         Ff = np.empty((dim, dim))
@@ -101,112 +104,139 @@ def element_forces(  # type: ignore[no-untyped-def]
         S = np.empty((dim, dim))
         P = np.empty((dim, dim))
         D = np.empty((dim, dim, dim, dim))
-        T = np.empty((dim, dim, dim, dim))
-        A = np.empty((dim, dim, dim, dim))
-        W = np.empty((nen, dim, dim, dim))
-        cn = cells[c]
-        st = 0
-        for r in range(nen * dim):
-            fe[c, r] = 0.0
-        if want_tangent:
+        Bf = np.empty((nv, ne))
+        Bt = np.empty((nv, ne))
+        Dv = np.empty((nv, nv))
+        DB = np.empty((nv, ne))
+        for c in range(c0, c1):
+            cn = cells[c]
+            st = 0
             for r in range(nen * dim):
-                for s in range(nen * dim):
-                    ke[c, r, s] = 0.0
-        for q in range(n_qp):
-            dN = dNdX[c, q]
-            w = wdV[c, q]
-            _deformation_gradient(ub, cn, dN, Fb)
-            if _det(Fb) <= 0.0:
-                st = 1
-                break
-            if mode == 0:
-                _right_cauchy_green(Fb, Cb)
-                st = pk2_stress(model, lam, mu, Cb, S)
-                if want_tangent and st == 0:
-                    st = material_tangent(model, lam, mu, Cb, D)
-                for i in range(dim):
-                    for J in range(dim):
-                        Ff[i, J] = Fb[i, J]
-                geo = 1.0
-                cfac = 1.0
-            else:
-                _deformation_gradient(ua, cn, dN, Fa)
-                for i in range(dim):
-                    for J in range(dim):
-                        Ff[i, J] = 0.5 * (Fa[i, J] + Fb[i, J])
-                geo = 0.5
-                if mode == 1:
-                    if _det(Ff) <= 0.0:
-                        st = 1
-                        break
-                    _right_cauchy_green(Ff, Cf)
-                    st = pk2_stress(model, lam, mu, Cf, S)
-                    if want_tangent and st == 0:
-                        st = material_tangent(model, lam, mu, Cf, D)
-                    cfac = 0.5
-                else:
-                    _right_cauchy_green(Fa, Ca)
+                fe[c, r] = 0.0
+            if want_tangent:
+                for r in range(nen * dim):
+                    for s in range(nen * dim):
+                        ke[c, r, s] = 0.0
+            for q in range(n_qp):
+                dN = dNdX[c, q]
+                w = wdV[c, q]
+                _deformation_gradient(ub, cn, dN, Fb)
+                if _det(Fb) <= 0.0:
+                    st = 1
+                    break
+                if mode == 0:
                     _right_cauchy_green(Fb, Cb)
-                    st = algorithmic_stress(model, lam, mu, Ca, Cb, S, D)
-                    cfac = 1.0
-            if st != 0:
-                break
-            # force: P = F_f S
-            for i in range(dim):
-                for J in range(dim):
-                    s = 0.0
-                    for K in range(dim):
-                        s += Ff[i, K] * S[K, J]
-                    P[i, J] = s
-            for a in range(nen):
-                for i in range(dim):
-                    s = 0.0
-                    for J in range(dim):
-                        s += P[i, J] * dN[a, J]
-                    fe[c, a * dim + i] += w * s
-            if not want_tangent:
-                continue
-            Ft = Ff if mode == 1 else Fb
-            # T_iJKL = sum_I F_f,iI D_IJKL ; A_iJkL = 2 c sum_K T_iJKL F_t,kK
-            for i in range(dim):
-                for J in range(dim):
-                    for K in range(dim):
-                        for L in range(dim):
-                            s = 0.0
-                            for I in range(dim):
-                                s += Ff[i, I] * D[I, J, K, L]
-                            T[i, J, K, L] = s
-            for i in range(dim):
-                for J in range(dim):
-                    for k in range(dim):
-                        for L in range(dim):
-                            s = 0.0
-                            for K in range(dim):
-                                s += T[i, J, K, L] * Ft[k, K]
-                            A[i, J, k, L] = 2.0 * cfac * s
-            # W_aikL = sum_J dN_aJ A_iJkL
-            for a in range(nen):
-                for i in range(dim):
-                    for k in range(dim):
-                        for L in range(dim):
-                            s = 0.0
-                            for J in range(dim):
-                                s += dN[a, J] * A[i, J, k, L]
-                            W[a, i, k, L] = s
-            for a in range(nen):
-                for b in range(nen):
-                    g = 0.0
-                    for J in range(dim):
-                        for L in range(dim):
-                            g += dN[a, J] * S[J, L] * dN[b, L]
-                    g *= geo
+                    st = pk2_stress(model, lam, mu, Cb, S)
+                    if want_tangent and st == 0:
+                        st = material_tangent(model, lam, mu, Cb, D)
                     for i in range(dim):
-                        for k in range(dim):
-                            s = g if i == k else 0.0
+                        for J in range(dim):
+                            Ff[i, J] = Fb[i, J]
+                    geo = 1.0
+                    cfac = 1.0
+                else:
+                    _deformation_gradient(ua, cn, dN, Fa)
+                    for i in range(dim):
+                        for J in range(dim):
+                            Ff[i, J] = 0.5 * (Fa[i, J] + Fb[i, J])
+                    geo = 0.5
+                    if mode == 1:
+                        if _det(Ff) <= 0.0:
+                            st = 1
+                            break
+                        _right_cauchy_green(Ff, Cf)
+                        st = pk2_stress(model, lam, mu, Cf, S)
+                        if want_tangent and st == 0:
+                            st = material_tangent(model, lam, mu, Cf, D)
+                        cfac = 0.5
+                    else:
+                        _right_cauchy_green(Fa, Ca)
+                        _right_cauchy_green(Fb, Cb)
+                        st = algorithmic_stress(model, lam, mu, Ca, Cb, S, D)
+                        cfac = 1.0
+                if st != 0:
+                    break
+                # force: P = F_f S
+                for i in range(dim):
+                    for J in range(dim):
+                        s = 0.0
+                        for K in range(dim):
+                            s += Ff[i, K] * S[K, J]
+                        P[i, J] = s
+                for a in range(nen):
+                    for i in range(dim):
+                        s = 0.0
+                        for J in range(dim):
+                            s += P[i, J] * dN[a, J]
+                        fe[c, a * dim + i] += w * s
+                if not want_tangent:
+                    continue
+                Ft = Ff if mode == 1 else Fb
+                # Voigt form: K_mat = Bf^T Dv (c Bt), inner loops over the n_en*dim columns
+                for v in range(nv):
+                    I, J = VI[v], VJ[v]
+                    for a in range(nen):
+                        for i in range(dim):
+                            r = a * dim + i
+                            if I == J:
+                                Bf[v, r] = Ff[i, I] * dN[a, I]
+                                Bt[v, r] = 2.0 * cfac * Ft[i, I] * dN[a, I]
+                            else:
+                                Bf[v, r] = Ff[i, I] * dN[a, J] + Ff[i, J] * dN[a, I]
+                                Bt[v, r] = 2.0 * cfac * (Ft[i, I] * dN[a, J] + Ft[i, J] * dN[a, I])
+                for v in range(nv):
+                    for x in range(nv):
+                        Dv[v, x] = D[VI[v], VJ[v], VI[x], VJ[x]]
+                for v in range(nv):
+                    for s_ in range(ne):
+                        acc = 0.0
+                        for x in range(nv):
+                            acc += Dv[v, x] * Bt[x, s_]
+                        DB[v, s_] = w * acc
+                for a in range(nen):
+                    for b in range(nen):
+                        g = 0.0
+                        for J in range(dim):
                             for L in range(dim):
-                                s += W[a, i, k, L] * dN[b, L]
-                            ke[c, a * dim + i, b * dim + k] += w * s
-        status[c] = st
+                                g += dN[a, J] * S[J, L] * dN[b, L]
+                        g *= geo * w
+                        for i in range(dim):
+                            ke[c, a * dim + i, b * dim + i] += g
+                for r in range(ne):
+                    for v in range(nv):
+                        bf = Bf[v, r]
+                        for s_ in range(ne):
+                            ke[c, r, s_] += bf * DB[v, s_]
+            status[c] = st
+
+    @njit(cache=True, parallel=True)
+    def kernel(mode, model, lam, mu, cells, dNdX, wdV, ua, ub, want_tangent, fe, ke, status, n_chunks):  # type: ignore[no-untyped-def]
+        n_cells = wdV.shape[0]
+        for chunk in prange(n_chunks):
+            _cells_range(
+                chunk * n_cells // n_chunks, (chunk + 1) * n_cells // n_chunks,
+                mode, model, lam, mu, cells, dNdX, wdV, ua, ub, want_tangent, fe, ke, status,
+            )  # fmt: skip
+
+    return kernel
+
+
+_ELEMENT_FORCES = {2: _make_element_forces(2, 4), 3: _make_element_forces(3, 8)}
+
+
+def element_forces(  # type: ignore[no-untyped-def]
+    mode, model, lam, mu, cells, dNdX, wdV, ua, ub, want_tangent, fe, ke, status
+):
+    """Per-cell forces ``fe`` (n_cells, n_en*dim) and tangents ``ke`` (n_cells, n_en*dim, n_en*dim).
+
+    ``ua``, ``ub``: nodal displacements of the two configurations, *shape* ``(n_nodes, dim)``.
+    ``status[c]`` is set to 1 when det F <= 0 (or the material rejects C) at a Gauss point.
+    Dispatches to the kernel compiled for the dimension (quad4 in 2D, hex8 in 3D).
+    """
+    n_chunks = max(1, min(dNdX.shape[0], 4 * get_num_threads()))
+    _ELEMENT_FORCES[dNdX.shape[3]](
+        mode, model, lam, mu, cells, dNdX, wdV, ua, ub, want_tangent, fe, ke, status, n_chunks
+    )
 
 
 @njit(cache=True, parallel=True)

@@ -24,6 +24,7 @@ from emcontact.contact.discrete_gradient import (
 from emcontact.contact.invariants_2d import mortar_invariants_2d, mortar_invariants_jacobian_2d
 from emcontact.contact.mortar_discrete_gradient_2d import (
     TANGENT_REL_STEP,
+    TANGENT_SWITCH_RTOL,
     mortar_pair_tangent_2d,
     mortar_weighted_gap_discrete_gradient_2d,
 )
@@ -61,6 +62,7 @@ from emcontact.contact.search import (
 __all__ = [
     "DELTA_PI_RTOL",
     "TANGENT_REL_STEP",
+    "TANGENT_SWITCH_RTOL",
     "candidate_segment_pairs",
     "candidate_segment_pairs_brute_force",
     "closest_segment",

@@ -10,7 +10,8 @@ and the 2D cross product :math:`u \times v = u_x v_y - u_y v_x`, the invariants 
 
 .. math::
 
-    \pi = \bigl(a\cdot a,\; c_1\cdot a,\; c_2\cdot a,\; c_1\times a,\; c_2\times a\bigr).
+    (\pi_0, \pi_1, \pi_2, \pi_3, \pi_4)
+        = \bigl(a\cdot a,\; c_1\cdot a,\; c_2\cdot a,\; c_1\times a,\; c_2\times a\bigr).
 
 They are quadratic in :math:`q` and invariant under :math:`q \mapsto Rq + c` for every rotation
 :math:`R` and translation :math:`c`; five is the dimension of the quotient (8 coordinates less

@@ -6,7 +6,7 @@ with the nonmortar coordinate :math:`s = (1 + \xi)/2 \in [0, 1]` (so :math:`x(s)
 (:math:`y(t) = y_1 + t b`, :math:`M_1 = 1 - t`, :math:`M_2 = t`, :math:`b = y_2 - y_1`).
 
 * The mortar nodes project orthogonally onto the nonmortar line at
-  :math:`s_k = (y_k - x_1)\cdot a/(a\cdot a) = \pi_{k+1}/\pi_0`, i.e.
+  :math:`s_k = (y_k - x_1)\cdot a/(a\cdot a) = \pi_k/\pi_0`, i.e.
   :math:`\xi_k = 2 s_k - 1`.
 * The segments face each other iff :math:`a\cdot b = \pi_2 - \pi_1 < 0`; then :math:`s_2 < s_1` and
   the overlap is :math:`[s_a, s_b] = [\max(0, s_2), \min(1, s_1)]`. The pair is skipped (no

@@ -40,7 +40,7 @@ import scipy.sparse.linalg as spla
 from numpy.typing import NDArray
 from scipy.sparse import csr_matrix
 
-from emcontact._typing import FloatArray, IntArray
+from emcontact._typing import FloatArray
 from emcontact.errors import SolverError
 
 SINGULAR_HINT: Final = "(is every body held against rigid motion in a static solve?)"
@@ -50,6 +50,9 @@ DEFAULT_RESIDUAL_TOL: Final = 1e-6
 """Default bound on the relative residual ``||A x - b|| / ||b||`` of an accepted solution."""
 
 _INT32_MAX: Final = np.iinfo(np.int32).max
+
+AUTO_SUPERLU_BELOW: Final = 4000
+"""``"auto"`` uses SuperLU for systems with fewer unknowns than this."""
 
 
 class LinearSolverKind(StrEnum):
@@ -164,7 +167,7 @@ def _singular(backend: str, detail: str) -> SolverError:
     return SolverError(f"the Newton matrix is singular {SINGULAR_HINT} [{backend}: {detail}]")
 
 
-def _prepare_matrix(A: Any) -> csr_matrix:
+def _prepare_matrix(A: Any, backend: str) -> csr_matrix:
     """Own canonical CSR float64 copy of ``A`` (sorted indices, no duplicates).
 
     Explicit zeros are kept, so that a pattern with explicitly stored zeros stays stable.
@@ -177,6 +180,8 @@ def _prepare_matrix(A: Any) -> csr_matrix:
         raise TypeError("complex matrices are not supported")
     C = csr_matrix(A, dtype=np.float64, copy=True)
     C.sum_duplicates()  # sorts indices, merges duplicates, keeps explicit zeros
+    if not np.all(np.isfinite(C.data)):
+        raise SolverError(f"{backend}: the Newton matrix contains non-finite values")
     return C
 
 
@@ -206,7 +211,7 @@ class _DirectSolverBase:
             raise ValueError(f"residual_tol must be positive or None, got {residual_tol}")
         self.residual_tol = residual_tol
         self.stats = SolverStats()
-        self._pattern: tuple[IntArray, IntArray] | None = None  # (indptr, indices) analysed
+        self._pattern: tuple[Any, Any] | None = None  # (indptr, indices) analysed
         self._A: csr_matrix | None = None  # own copy of the factorised matrix
 
     # -- backend hooks -----------------------------------------------------------------------
@@ -242,10 +247,10 @@ class _DirectSolverBase:
             A: Square sparse matrix, shape (n, n). Converted to CSR float64 if needed.
 
         Raises:
-            SolverError: The pattern is structurally singular (an empty row or column) or the
-                backend failed.
+            SolverError: The pattern is structurally singular (an empty row or column), the
+                values are non-finite, or the backend failed.
         """
-        self._analyse_prepared(_prepare_matrix(A))
+        self._analyse_prepared(_prepare_matrix(A, self.name))
 
     def factor(self, A: csr_matrix) -> None:
         """Numeric factorisation of ``A``, re-analysing first if its pattern changed.
@@ -257,9 +262,7 @@ class _DirectSolverBase:
             SolverError: ``A`` is singular, has non-finite values, or the backend failed.
         """
         t0 = time.perf_counter()
-        C = _prepare_matrix(A)
-        if not np.all(np.isfinite(C.data)):
-            raise SolverError(f"{self.name}: the Newton matrix contains non-finite values")
+        C = _prepare_matrix(A, self.name)
         t_an = 0.0
         if not self.has_pattern(C):
             t_an = self._analyse_prepared(C)
@@ -280,8 +283,9 @@ class _DirectSolverBase:
             The solution, shape of ``b``.
 
         Raises:
-            SolverError: No factorisation yet, or the solution is non-finite or its relative
-                residual exceeds ``residual_tol`` (singular or nearly singular matrix).
+            SolverError: No factorisation yet, a non-finite right-hand side, or the solution
+                is non-finite or its relative residual exceeds ``residual_tol`` (singular or
+                nearly singular matrix).
             ValueError: ``b`` has the wrong shape.
         """
         if self._A is None:
@@ -291,6 +295,8 @@ class _DirectSolverBase:
         n = self._A.shape[0]
         if rhs.ndim not in (1, 2) or rhs.shape[0] != n:
             raise ValueError(f"right-hand side of shape {rhs.shape} does not fit a {n}x{n} matrix")
+        if not np.all(np.isfinite(rhs)):
+            raise SolverError(f"{self.name}: the right-hand side contains non-finite values")
         try:
             x = self._do_solve(rhs)
             problem = self._solution_problem(rhs, x)
@@ -337,10 +343,7 @@ class _DirectSolverBase:
         self._A = None
         self._pattern = None
         self._do_analyse(A)
-        self._pattern = (
-            np.array(A.indptr, dtype=np.int64),
-            np.array(A.indices, dtype=np.int64),
-        )
+        self._pattern = (A.indptr.copy(), A.indices.copy())
         dt = time.perf_counter() - t0
         self.stats.n_analyse += 1
         self.stats.t_analyse += dt
@@ -706,14 +709,19 @@ def make_linear_solver(
     kind: LinearSolverKind | str = LinearSolverKind.AUTO,
     *,
     residual_tol: float | None = DEFAULT_RESIDUAL_TOL,
+    size_hint: int | None = None,
 ) -> SparseDirectSolver:
     """Create a sparse direct solver.
 
     Args:
         kind: Backend; ``"auto"`` picks PARDISO when pypardiso is installed and passes a small
-            smoke solve (checked once per process), else SuperLU.
+            smoke solve (checked once per process), else SuperLU. Below
+            ``AUTO_SUPERLU_BELOW`` unknowns (``size_hint``) ``"auto"`` takes SuperLU, whose
+            lower call overhead wins on small systems (measured on the 2D free-flight bar:
+            3.5 ms per step with SuperLU against 5.3 ms with PARDISO).
         residual_tol: Bound on the relative residual ``||A x - b|| / ||b||`` of an accepted
             solution; None disables the residual check.
+        size_hint: Expected number of unknowns (used by ``"auto"`` only).
 
     Returns:
         A fresh solver object.
@@ -727,13 +735,16 @@ def make_linear_solver(
         choices = ", ".join(repr(str(m)) for m in LinearSolverKind)
         raise SolverError(f"unknown linear solver {kind!r}; choose one of {choices}") from None
     if k is LinearSolverKind.AUTO:
-        k = LinearSolverKind.PARDISO if pardiso_available() else LinearSolverKind.SUPERLU
+        small = size_hint is not None and size_hint < AUTO_SUPERLU_BELOW
+        use_pardiso = not small and pardiso_available()
+        k = LinearSolverKind.PARDISO if use_pardiso else LinearSolverKind.SUPERLU
     if k is LinearSolverKind.PARDISO:
         return PardisoSolver(residual_tol=residual_tol)
     return SuperLUSolver(residual_tol=residual_tol)
 
 
 __all__ = [
+    "AUTO_SUPERLU_BELOW",
     "DEFAULT_RESIDUAL_TOL",
     "SINGULAR_HINT",
     "SUPERLU_ORDERINGS",

@@ -94,8 +94,12 @@ def test_invariance_under_rigid_motions(seed: int) -> None:
     qm = _rigid(q, rot, c)
     length = np.linalg.norm(q[2:4] - q[0:2])
     scale = length * (length + np.linalg.norm(c) + np.abs(q).max())
-    np.testing.assert_allclose(mortar_weighted_gap_2d(qm), mortar_weighted_gap_2d(q), atol=2e-15 * scale)
-    np.testing.assert_allclose(mortar_invariants_2d(qm), mortar_invariants_2d(q), atol=1e-14 * scale)
+    np.testing.assert_allclose(
+        mortar_weighted_gap_2d(qm), mortar_weighted_gap_2d(q), atol=2e-15 * scale
+    )
+    np.testing.assert_allclose(
+        mortar_invariants_2d(qm), mortar_invariants_2d(q), atol=1e-14 * scale
+    )
     ab, ac = mortar_integrals_2d(q)
     abm, acm = mortar_integrals_2d(qm)
     np.testing.assert_allclose(abm, ab, atol=1e-14 * scale)
@@ -136,7 +140,10 @@ def test_exact_gradient_against_central_differences(seed: int) -> None:
     hp = 1e-6 * pi[0]
     fd_pi = np.column_stack(
         [
-            (mortar_gap_from_invariants_2d(pi + hp * e)[0] - mortar_gap_from_invariants_2d(pi - hp * e)[0])
+            (
+                mortar_gap_from_invariants_2d(pi + hp * e)[0]
+                - mortar_gap_from_invariants_2d(pi - hp * e)[0]
+            )
             / (2 * hp)
             for e in np.eye(5)
         ]
@@ -145,7 +152,10 @@ def test_exact_gradient_against_central_differences(seed: int) -> None:
     # invariant Jacobian against central differences (exact: pi is quadratic)
     jac = mortar_invariants_jacobian_2d(q)
     fd_j = np.column_stack(
-        [(mortar_invariants_2d(q + h * e) - mortar_invariants_2d(q - h * e)) / (2 * h) for e in np.eye(8)]
+        [
+            (mortar_invariants_2d(q + h * e) - mortar_invariants_2d(q - h * e)) / (2 * h)
+            for e in np.eye(8)
+        ]
     )
     assert np.abs(jac - fd_j).max() <= 1e-8 * np.abs(jac).max()
 
@@ -178,7 +188,10 @@ def _flat_interface(
     """Nonmortar surface on y = 0 (body above), mortar surface on y = -g0 (body below)."""
     ns = x_nonmortar.size
     pts = np.concatenate(
-        [np.column_stack([x_nonmortar, np.zeros(ns)]), np.column_stack([x_mortar, -g0 * np.ones(x_mortar.size)])]
+        [
+            np.column_stack([x_nonmortar, np.zeros(ns)]),
+            np.column_stack([x_mortar, -g0 * np.ones(x_mortar.size)]),
+        ]
     )
     pts = pts @ rot.T + c
     nonmortar_segments = np.column_stack([np.arange(ns - 1), np.arange(1, ns)])
@@ -192,7 +205,9 @@ def test_sum_rule_and_constant_gap_on_a_flat_non_matching_interface(seed: int) -
     rng = np.random.default_rng(3000 + seed)
     n_s = int(rng.integers(2, 6))
     x_nonmortar = np.concatenate([[0.0], np.sort(rng.uniform(0.0, 1.0, n_s - 2)), [1.0]])
-    x_mortar = np.concatenate([[-0.3], np.sort(rng.uniform(0.0, 1.0, int(rng.integers(1, 7)))), [1.25]])
+    x_mortar = np.concatenate(
+        [[-0.3], np.sort(rng.uniform(0.0, 1.0, int(rng.integers(1, 7)))), [1.25]]
+    )
     g0 = float(rng.uniform(-0.1, 0.1))
     rot = _rotation(rng.uniform(0, 2 * np.pi))
     c = rng.normal(0.0, 5.0, 2)

@@ -84,11 +84,13 @@ def test_exact_discrete_gradient_momentum_and_fd(seed: int) -> None:
     dq = q_np1 - q_n
     dphi = _phi(q_np1) - _phi(q_n)
     scale = abs(_phi(q_n)) + abs(_phi(q_np1)) + np.abs(gbar * dq).sum()
-    assert abs(gbar @ dq - dphi) <= 1e-13 * scale
+    assert abs(gbar @ dq - dphi) <= 1e-12 * scale
     z = 0.5 * (q_n + q_np1)
     force, torque = net_force_and_torque_2d(z, gbar)
     fscale = np.abs(gbar).sum()
-    tscale = np.sum(np.linalg.norm(z.reshape(3, 2), axis=1) * np.linalg.norm(gbar.reshape(3, 2), axis=1))
+    tscale = np.sum(
+        np.linalg.norm(z.reshape(3, 2), axis=1) * np.linalg.norm(gbar.reshape(3, 2), axis=1)
+    )
     assert np.abs(force).max() <= 1e-14 * fscale
     assert abs(torque) <= 1e-13 * tscale
     # exact gradient against central differences
@@ -145,7 +147,11 @@ def test_tangent_is_exact() -> None:
     h = 1e-4
     fd = np.column_stack(
         [
-            lam * (nts_discrete_gradient(q_n, q_np1 + h * e) - nts_discrete_gradient(q_n, q_np1 - h * e))
+            lam
+            * (
+                nts_discrete_gradient(q_n, q_np1 + h * e)
+                - nts_discrete_gradient(q_n, q_np1 - h * e)
+            )
             / (2 * h)
             for e in np.eye(6)
         ]

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import gc
 import sys
+from collections.abc import Iterator
 
 import numpy as np
 import pytest
@@ -28,9 +29,7 @@ from emcontact.solvers.linear import (
 
 
 def _tri(n: int, lo: float, d: float, up: float, neumann: bool = False) -> sp.csr_matrix:
-    T = sp.diags(
-        [np.full(n - 1, lo), np.full(n, d), np.full(n - 1, up)], [-1, 0, 1], format="lil"
-    )
+    T = sp.diags([np.full(n - 1, lo), np.full(n, d), np.full(n - 1, up)], [-1, 0, 1], format="lil")
     if neumann:  # natural boundary: rows sum to zero, constant vector in the kernel
         T[0, 0] = T[n - 1, n - 1] = -lo
     return T.tocsr()
@@ -85,11 +84,11 @@ def constraint_rows(
 
 
 def saddle(
-    nx: int, ny: int, nz: int, m: int, seed: int = 0, neumann: bool = False
+    nx: int, ny: int, nz: int, m: int, seed: int = 0, neumann: bool = False, asym: float = 0.2
 ) -> sp.csr_matrix:
     """[[K, -G^T], [H, 0]] in CSR, shape (3 nx ny nz + m, 3 nx ny nz + m)."""
     rng = np.random.default_rng(seed)
-    K = fe_block(nx, ny, nz, rng, neumann=neumann)
+    K = fe_block(nx, ny, nz, rng, asym=asym, neumann=neumann)
     G, H = constraint_rows(nx, ny, nz, m, rng)
     return sp.csr_matrix(sp.bmat([[K, -G.T], [H, None]], format="csr"))
 
@@ -132,7 +131,7 @@ BACKENDS = {
 
 
 @pytest.fixture(params=list(BACKENDS))
-def solver(request: pytest.FixtureRequest) -> SparseDirectSolver:
+def solver(request: pytest.FixtureRequest) -> Iterator[SparseDirectSolver]:
     s: SparseDirectSolver = BACKENDS[request.param]()
     yield s
     s.close()
@@ -193,19 +192,24 @@ def test_superlu_orderings_all_solve() -> None:
 
 def test_unsorted_and_duplicate_entries_are_accepted(solver: SparseDirectSolver) -> None:
     A = saddle(4, 4, 5, 6, seed=4)
-    coo = A.tocoo()
     rng = np.random.default_rng(5)
-    order = rng.permutation(coo.nnz)
-    r, c, v = coo.row[order], coo.col[order], coo.data[order]
-    # split every value into two duplicate entries, shuffled: unsorted CSR with duplicates
+    # every value split into two duplicate entries, shuffled within its row
+    indices, data = [], []
+    for i in range(A.shape[0]):
+        lo, hi = A.indptr[i], A.indptr[i + 1]
+        cols = np.concatenate([A.indices[lo:hi], A.indices[lo:hi]])
+        vals = np.concatenate([0.25 * A.data[lo:hi], 0.75 * A.data[lo:hi]])
+        order = rng.permutation(cols.size)
+        indices.append(cols[order])
+        data.append(vals[order])
     messy = sp.csr_matrix(
-        (np.concatenate([0.25 * v, 0.75 * v]), (np.concatenate([r, r]), np.concatenate([c, c]))),
-        shape=A.shape,
+        (np.concatenate(data), np.concatenate(indices), 2 * A.indptr), shape=A.shape
     )
-    messy.has_sorted_indices = False
+    assert not messy.has_canonical_format
     b = rng.standard_normal(A.shape[0])
     solver.factor(messy)
     assert rel_residual(A, solver.solve(b), b) < 1e-10
+    assert not messy.has_canonical_format  # the caller's matrix is left alone
 
 
 def test_factor_copies_the_matrix(solver: SparseDirectSolver) -> None:
@@ -320,8 +324,9 @@ def test_pardiso_reanalyses_when_stale_matching_fails() -> None:
 
 
 def test_rigid_body_mode_is_singular(solver: SparseDirectSolver) -> None:
-    # a free body: natural boundary everywhere, the multipliers fix only some z-dofs
-    A = saddle(5, 5, 6, 4, seed=13, neumann=True)
+    # a free body: natural boundary everywhere (rigid translations in the kernel of K), the
+    # multipliers fix only some z-dofs, so the x and y translations stay free
+    A = saddle(5, 5, 6, 4, seed=13, neumann=True, asym=0.0)
     b = np.random.default_rng(0).standard_normal(A.shape[0])
     with pytest.raises(SolverError, match="singular") as info:
         solver.factor(A)
@@ -358,14 +363,22 @@ def test_non_finite_matrix_is_rejected(solver: SparseDirectSolver) -> None:
         solver.solve(np.ones(A.shape[0]))
 
 
-def test_non_finite_solution_is_rejected() -> None:
-    s = SuperLUSolver()
+def test_non_finite_right_hand_side_is_rejected(solver: SparseDirectSolver) -> None:
     A = saddle(4, 4, 5, 6, seed=17)
-    s.factor(A)
+    solver.factor(A)
     b = np.ones(A.shape[0])
     b[0] = np.inf
-    with pytest.raises(SolverError, match="non-finite"):
-        s.solve(b)
+    with pytest.raises(SolverError, match="right-hand side contains non-finite"):
+        solver.solve(b)
+
+
+def test_overflowing_solution_is_rejected(solver: SparseDirectSolver) -> None:
+    A = sp.csr_matrix(sp.diags([1e-300, 1.0, 2.0]))  # numerically singular
+    solver.factor(A)
+    # SuperLU overflows to inf; PARDISO perturbs the tiny pivot and misses the residual
+    expected = "solution contains non-finite" if solver.name == "superlu" else "singular"
+    with pytest.raises(SolverError, match=expected):
+        solver.solve(np.array([1e10, 1.0, 1.0]))
 
 
 def test_bad_input_types() -> None:

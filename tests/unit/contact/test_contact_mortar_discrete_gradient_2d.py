@@ -1,0 +1,216 @@
+import numpy as np
+import pytest
+
+from emcontact.contact import (
+    mortar_invariants_2d,
+    mortar_overlap_2d,
+    mortar_pair_tangent_2d,
+    mortar_weighted_gap_2d,
+    mortar_weighted_gap_discrete_gradient_2d,
+    mortar_weighted_gap_gradient_2d,
+    net_force_and_torque_2d,
+)
+
+
+def _rotation(theta: float) -> np.ndarray:
+    c, s = np.cos(theta), np.sin(theta)
+    return np.array([[c, -s], [s, c]])
+
+
+def _rigid(q: np.ndarray, rot: np.ndarray, c: np.ndarray) -> np.ndarray:
+    return (q.reshape(-1, 2) @ rot.T + c).reshape(q.shape)
+
+
+def _random_pair(rng: np.random.Generator) -> np.ndarray:
+    length = rng.uniform(0.5, 2.0)
+    u = np.sort(rng.uniform(-0.6, 1.6, 2))[::-1]
+    h = rng.normal(0.0, 0.15 * length, 2)
+    local = np.array([[0.0, 0.0], [length, 0.0], [u[0] * length, -h[0]], [u[1] * length, -h[1]]])
+    return _rigid(local.reshape(-1), _rotation(rng.uniform(0, 2 * np.pi)), rng.normal(0, 3, 2))
+
+
+def _step(rng: np.random.Generator, q_n: np.ndarray, size: float) -> np.ndarray:
+    """A large rigid motion about the pair plus a deformation of the given relative size."""
+    length = np.linalg.norm(q_n[2:4] - q_n[0:2])
+    centre = q_n.reshape(4, 2).mean(axis=0)
+    rot = _rotation(rng.uniform(-0.8, 0.8))
+    moved = _rigid(q_n - np.tile(centre, 4), rot, centre + rng.normal(0, 0.3, 2))
+    return moved + rng.normal(0.0, size * length, 8)
+
+
+def _topology(q: np.ndarray) -> tuple[bool, bool, bool]:
+    ov = mortar_overlap_2d(q)
+    if ov is None:
+        return (False, False, False)
+    return (True, ov[0] == -1.0, ov[1] == 1.0)
+
+
+def _check(q_n: np.ndarray, q_np1: np.ndarray) -> tuple[float, float, float]:
+    """Relative directionality error, net-force error, net-torque error (worst of both rows)."""
+    gbar = mortar_weighted_gap_discrete_gradient_2d(q_n, q_np1)
+    g_n = mortar_weighted_gap_2d(q_n)
+    g_np1 = mortar_weighted_gap_2d(q_np1)
+    dq = q_np1 - q_n
+    z = 0.5 * (q_n + q_np1)
+    zn = np.linalg.norm(z.reshape(4, 2), axis=1)
+    worst = [0.0, 0.0, 0.0]
+    for a_ in range(2):
+        dphi = g_np1[a_] - g_n[a_]
+        scale = abs(dphi) + abs(g_n[a_]) + abs(g_np1[a_]) + np.abs(gbar[a_] * dq).sum()
+        if scale > 0:
+            worst[0] = max(worst[0], abs(gbar[a_] @ dq - dphi) / scale)
+        force, torque = net_force_and_torque_2d(z, gbar[a_])
+        fnorm = np.linalg.norm(gbar[a_].reshape(4, 2), axis=1)
+        if fnorm.sum() > 0:
+            worst[1] = max(worst[1], np.abs(force).max() / fnorm.sum())
+            worst[2] = max(worst[2], abs(torque) / (zn @ fnorm))
+    return worst[0], worst[1], worst[2]
+
+
+@pytest.mark.parametrize("size", [1e-10, 1e-6, 1e-3, 0.05, 0.3, 1.0])
+def test_directional_and_momentum_free_on_random_steps(size: float) -> None:
+    rng = np.random.default_rng(int(size * 1e10) % 2**32)
+    changed = 0
+    worst = np.zeros(3)
+    for _ in range(400):
+        q_n = _random_pair(rng)
+        q_np1 = _step(rng, q_n, size)
+        changed += _topology(q_n) != _topology(q_np1)
+        worst = np.maximum(worst, _check(q_n, q_np1))
+    assert worst[0] <= 1e-12, worst
+    assert worst[1] <= 1e-12, worst
+    assert worst[2] <= 1e-12, worst
+    if size >= 0.05:
+        assert changed > 20  # the overlap topology changes within many of these steps
+
+
+def test_topology_changes_within_the_step() -> None:
+    # mortar segment slides along the nonmortar one: overlap clamped at q_n, unclamped at q_np1,
+    # gone at q_end; and a pair that starts facing away and turns to face
+    base = np.array([0.0, 0.0, 1.0, 0.0, 1.2, -0.05, 0.4, -0.1])
+    slide = np.array([0.0, 0.0, 0.0, 0.0, -0.5, 0.0, -0.5, 0.0])
+    cases = [
+        (base, base + slide),  # [-1,1]-clamped upper bound -> interior bound
+        (base, base + 3 * slide),  # overlap -> none
+        (base + 3 * slide, base - 3 * slide),  # none -> none, passing through overlap
+        (
+            np.array([0.0, 0.0, 1.0, 0.0, 0.3, -0.05, 0.8, -0.1]),  # not facing
+            np.array([0.0, 0.0, 1.0, 0.0, 0.8, -0.05, 0.3, -0.1]),  # facing
+        ),
+    ]
+    for q_n, q_np1 in cases:
+        assert _topology(q_n) != _topology(q_np1) or mortar_overlap_2d(q_n) is None
+        err = _check(q_n, q_np1)
+        assert max(err) <= 1e-13, err
+        gbar = mortar_weighted_gap_discrete_gradient_2d(q_n, q_np1)
+        assert np.all(np.isfinite(gbar))
+    # passing through without overlap at either end: no energy change, but forces can act
+    q_n, q_np1 = cases[2]
+    gbar = mortar_weighted_gap_discrete_gradient_2d(q_n, q_np1)
+    assert np.all(mortar_weighted_gap_2d(q_n) == 0) and np.all(mortar_weighted_gap_2d(q_np1) == 0)
+    assert abs(gbar[0] @ (q_np1 - q_n)) <= 1e-16
+
+
+@pytest.mark.parametrize("seed", range(30))
+def test_consistency_and_equivariance(seed: int) -> None:
+    rng = np.random.default_rng(4000 + seed)
+    q_n = _random_pair(rng)
+    q_np1 = _step(rng, q_n, 0.1)
+    # Gbar(q, q) is the gradient
+    grad = mortar_weighted_gap_gradient_2d(q_n)
+    np.testing.assert_allclose(
+        mortar_weighted_gap_discrete_gradient_2d(q_n, q_n),
+        grad,
+        rtol=0,
+        atol=1e-15 * (1 + np.abs(grad).max()),
+    )
+    # rigid motions of both ends rotate Gbar
+    rot = _rotation(rng.uniform(0, 2 * np.pi))
+    c = rng.normal(0.0, 5.0, 2)
+    gbar = mortar_weighted_gap_discrete_gradient_2d(q_n, q_np1).reshape(2, 4, 2)
+    gbar_m = mortar_weighted_gap_discrete_gradient_2d(_rigid(q_n, rot, c), _rigid(q_np1, rot, c))
+    np.testing.assert_allclose(
+        gbar_m.reshape(2, 4, 2), gbar @ rot.T, atol=1e-11 * (1 + np.abs(gbar).max())
+    )
+
+
+def _smooth(q: np.ndarray) -> bool:
+    pi = mortar_invariants_2d(q)
+    s = pi[1:3] / pi[0]
+    return mortar_overlap_2d(q) is not None and min(np.abs(s).min(), np.abs(s - 1).min()) > 1e-2
+
+
+@pytest.mark.parametrize("seed", range(20))
+def test_second_order_consistency_in_smooth_steps(seed: int) -> None:
+    rng = np.random.default_rng(5000 + seed)
+    q_n = _random_pair(rng)
+    while not _smooth(q_n):
+        q_n = _random_pair(rng)
+    direction = rng.normal(0.0, 1.0, 8)
+    errors = []
+    for eps in (1e-2, 5e-3):
+        q_np1 = q_n + eps * direction
+        z = 0.5 * (q_n + q_np1)
+        gbar = mortar_weighted_gap_discrete_gradient_2d(q_n, q_np1)
+        errors.append(np.abs(gbar - mortar_weighted_gap_gradient_2d(z)).max())
+    if _smooth(q_n + 1e-2 * direction) and errors[0] > 1e-10:
+        assert errors[1] / errors[0] < 0.3  # ~ 1/4 for second order
+
+
+@pytest.mark.parametrize("seed", range(20))
+def test_pair_tangent_against_wider_differences(seed: int) -> None:
+    rng = np.random.default_rng(6000 + seed)
+    q_n = _random_pair(rng)
+    q_np1 = _step(rng, q_n, 0.05)
+    while not (_smooth(q_n) and _smooth(q_np1)):
+        q_n = _random_pair(rng)
+        q_np1 = _step(rng, q_n, 0.05)
+    lam = rng.uniform(0.5, 2.0, 2)
+    k = mortar_pair_tangent_2d(q_n, q_np1, lam)
+    h = 1e-4 * np.linalg.norm(q_np1[2:4] - q_np1[0:2])
+
+    def force(q: np.ndarray) -> np.ndarray:
+        return lam @ mortar_weighted_gap_discrete_gradient_2d(q_n, q)
+
+    # fourth-order central differences as the reference
+    ref = np.column_stack(
+        [
+            (
+                8 * (force(q_np1 + h * e) - force(q_np1 - h * e))
+                - force(q_np1 + 2 * h * e)
+                + force(q_np1 - 2 * h * e)
+            )
+            / (12 * h)
+            for e in np.eye(8)
+        ]
+    )
+    assert np.abs(k - ref).max() <= 1e-6 * np.abs(ref).max()
+    # batched version
+    kb = mortar_pair_tangent_2d(q_n[None], q_np1[None], lam[None])
+    np.testing.assert_array_equal(kb[0], k)
+
+
+@pytest.mark.parametrize("seed", range(10))
+def test_pair_tangent_for_tiny_steps_is_half_the_hessian(seed: int) -> None:
+    # q_np1 ~ q_n: dGbar/dq_np1 -> (1/2) Hess g(z); no round-off blow-up from the correction
+    rng = np.random.default_rng(7000 + seed)
+    q_n = _random_pair(rng)
+    while not _smooth(q_n):
+        q_n = _random_pair(rng)
+    q_np1 = q_n + rng.normal(0.0, 1e-9, 8)
+    lam = rng.uniform(0.5, 2.0, 2)
+    k = mortar_pair_tangent_2d(q_n, q_np1, lam)
+    z = 0.5 * (q_n + q_np1)
+    h = 1e-5 * np.linalg.norm(z[2:4] - z[0:2])
+    hess = np.column_stack(
+        [
+            lam
+            @ (
+                mortar_weighted_gap_gradient_2d(z + h * e)
+                - mortar_weighted_gap_gradient_2d(z - h * e)
+            )
+            / (2 * h)
+            for e in np.eye(8)
+        ]
+    )
+    assert np.abs(k - 0.5 * hess).max() <= 1e-6 * np.abs(hess).max()

@@ -1,0 +1,71 @@
+"""Free flight of spinning, deforming bodies: the energy-momentum scheme conserves energy and
+both momenta for a large step, while the implicit midpoint rule drifts in energy.
+
+Tolerances (printed by the tests): energy <= 1e-10 relative, linear and angular momentum
+<= 1e-12 relative, with Newton residual and increment tolerances of 1e-10 (relative).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from emcontact.api import simulate
+from tests.conftest import bar_2d, block_3d, relative_drift
+
+E_TOL = 1e-10
+MOMENTUM_TOL = 1e-12
+
+
+def _momenta(h: dict[str, np.ndarray], dim: int) -> tuple[np.ndarray, np.ndarray]:
+    lin = np.column_stack([h[f"linear_momentum_{a}"] for a in "xyz"[:dim]])
+    ang = (
+        h["angular_momentum_z"][:, None]
+        if dim == 2
+        else np.column_stack([h[f"angular_momentum_{a}"] for a in "xyz"])
+    )
+    return lin, ang
+
+
+@pytest.mark.parametrize("model", ["neo_hookean", "saint_venant_kirchhoff"])
+@pytest.mark.parametrize("dim", [2, 3])
+def test_energy_momentum_conserves_energy_and_momenta(dim: int, model: str) -> None:
+    sc = (bar_2d if dim == 2 else block_3d)("energy_momentum", model, dt=0.05, end=10.0)
+    res = simulate(sc)
+    assert res.completed, res.message
+    h = res.history
+    assert len(h["step"]) - 1 == 200
+    dE = relative_drift(h["total_energy"])
+    lin, ang = _momenta(h, dim)
+    dL = float(np.abs(lin - lin[0]).max() / np.abs(lin[0]).max())
+    dJ = float(np.abs(ang - ang[0]).max() / np.abs(ang[0]).max())
+    print(f"\n{dim}D {model}: 200 steps dt=0.05, Newton tol 1e-10: energy {dE:.2e} (tol {E_TOL}), "
+          f"L {dL:.2e}, J {dJ:.2e} (tol {MOMENTUM_TOL})")  # fmt: skip
+    # the body really deforms: strain energy varies by a sizeable fraction of the total
+    assert np.ptp(h["strain_energy"]) > 1e-3 * h["total_energy"][0]
+    assert dE <= E_TOL
+    assert dL <= MOMENTUM_TOL
+    assert dJ <= MOMENTUM_TOL
+
+
+@pytest.mark.parametrize("dim", [2, 3])
+def test_midpoint_rule_does_not_conserve_energy_for_neo_hooke(dim: int) -> None:
+    sc = (bar_2d if dim == 2 else block_3d)("midpoint", "neo_hookean", dt=0.05, end=2.0)
+    res = simulate(sc)
+    h = res.history
+    dE = relative_drift(h["total_energy"])
+    lin, ang = _momenta(h, dim)
+    print(f"\nmidpoint {dim}D neo-Hooke: energy drift {dE:.2e}")
+    assert dE > 1e-4  # visibly not conserved (the check above could fail)
+    assert float(np.abs(ang - ang[0]).max() / np.abs(ang[0]).max()) <= MOMENTUM_TOL
+
+
+def test_newmark_does_not_conserve_angular_momentum() -> None:
+    res = simulate(bar_2d("newmark", dt=0.05, end=2.0))
+    assert relative_drift(res.history["angular_momentum_z"]) > 1e-6
+
+
+def test_hht_dissipates_energy() -> None:
+    res = simulate(bar_2d("hht", dt=0.05, end=5.0))
+    E = res.history["total_energy"]
+    assert E[-1] < E[0] * (1 - 1e-4)
