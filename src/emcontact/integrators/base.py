@@ -3,13 +3,16 @@
 Every scheme in emcontact leads to the same shape of nonlinear step problem in the unknowns
 (q_{n+1}, lambda_{n+1}):
 
-    R = c_M M (q_{n+1} - q_hat) + w_1 [ f_int - f_ext(t_load) - F^T lambda ] + w_0 r_n = 0,
+    R = c_M M (d - d_hat) + w_1 [ f_int - f_ext(t_load) - F^T lambda ] + w_0 r_n = 0,
     Phi(q_{n+1}, t_{n+1}) = 0,
 
 where ``f_int`` and the constraint force matrix ``F`` are evaluated in the scheme's
 :class:`~emcontact.assembly.internal_force.ForceMode`, and ``r_n`` collects the terms of the
-previous state that HHT-alpha weights in. The scheme provides c_M, q_hat, the weights, the load
-time, and the update of velocities (and accelerations) once q_{n+1} is known.
+previous state that HHT-alpha weights in. The Newton unknown is the increment
+d = q_{n+1} - q_n, never the absolute position: with c_M ~ 1/dt^2, forming q_{n+1} - q_hat from
+positions of size |q| would leave a round-off floor c_M |M| eps |q| in R that small steps cannot
+get under. The scheme provides c_M, d_hat = q_hat - q_n, the weights, the load time, and the
+update of velocities (and accelerations) once d is known.
 """
 
 from __future__ import annotations
@@ -50,7 +53,7 @@ class StepCoefficients:
     """The scheme-dependent coefficients of one step's residual (see the module docstring)."""
 
     c_mass: float
-    q_hat: FloatArray
+    d_hat: FloatArray
     w_new: float
     w_old: float
     load_time: float
@@ -84,14 +87,14 @@ class Scheme(Protocol):
         ...
 
     def predictor(self, state: State, dt: float) -> FloatArray:
-        """Initial Newton guess for q_{n+1}."""
+        """Initial Newton guess for the increment d = q_{n+1} - q_n."""
         ...
 
     def finish(
-        self, state: State, q1: FloatArray, lam: FloatArray, dt: float, r1: FloatArray
+        self, state: State, d: FloatArray, lam: FloatArray, dt: float, r1: FloatArray
     ) -> State:
-        """The state at t_{n+1} from the converged q_{n+1}, lambda; ``r1`` is the force term
-        f_int(q_{n+1}) - f_ext(t_{n+1}) - G^T lambda (used by HHT-alpha)."""
+        """The state at t_{n+1} from the converged increment d and lambda; ``r1`` is the force
+        term f_int(q_{n+1}) - f_ext(t_{n+1}) - G^T lambda (used by HHT-alpha)."""
         ...
 
 

@@ -51,19 +51,19 @@ class EnergyMomentum:
         return False
 
     def coefficients(self, state: State, dt: float) -> StepCoefficients:
-        """c_M = 2/dt^2, q_hat = q_n + dt v_n, loads at t_{n+1/2}."""
-        return StepCoefficients(2.0 / dt**2, state.q + dt * state.v, 1.0, 0.0, state.t + 0.5 * dt)
+        """c_M = 2/dt^2, d_hat = dt v_n, loads at t_{n+1/2}."""
+        return StepCoefficients(2.0 / dt**2, dt * state.v, 1.0, 0.0, state.t + 0.5 * dt)
 
     def predictor(self, state: State, dt: float) -> FloatArray:
-        """q_n + dt v_n."""
-        return state.q + dt * state.v
+        """d = dt v_n."""
+        return dt * state.v
 
     def finish(
-        self, state: State, q1: FloatArray, lam: FloatArray, dt: float, r1: FloatArray
+        self, state: State, d: FloatArray, lam: FloatArray, dt: float, r1: FloatArray
     ) -> State:
-        """v_{n+1} = (2/dt)(q_{n+1} - q_n) - v_n."""
-        v1 = (2.0 / dt) * (q1 - state.q) - state.v
-        return State(state.step + 1, state.t + dt, q1, v1, lam)
+        """v_{n+1} = (2/dt) d - v_n."""
+        v1 = (2.0 / dt) * d - state.v
+        return State(state.step + 1, state.t + dt, state.q + d, v1, lam)
 
 
 @dataclass(frozen=True)

@@ -64,33 +64,33 @@ class NewmarkHHT:
         """The state carries accelerations."""
         return True
 
-    def _q_hat(self, state: State, dt: float) -> FloatArray:
+    def _d_hat(self, state: State, dt: float) -> FloatArray:
         assert state.a is not None
-        return state.q + dt * state.v + dt**2 * (0.5 - self.beta) * state.a
+        return dt * state.v + dt**2 * (0.5 - self.beta) * state.a
 
     def coefficients(self, state: State, dt: float) -> StepCoefficients:
-        """c_M = 1/(beta dt^2) so that c_M M (q - q_hat) = M a_{n+1}."""
+        """c_M = 1/(beta dt^2) so that c_M M (d - d_hat) = M a_{n+1}."""
         return StepCoefficients(
             1.0 / (self.beta * dt**2),
-            self._q_hat(state, dt),
+            self._d_hat(state, dt),
             1.0 + self.alpha,
             -self.alpha,
             state.t + dt,
         )
 
     def predictor(self, state: State, dt: float) -> FloatArray:
-        """Constant-acceleration predictor q_n + dt v_n + dt^2/2 a_n."""
+        """Constant-acceleration predictor d = dt v_n + dt^2/2 a_n."""
         assert state.a is not None
-        return state.q + dt * state.v + 0.5 * dt**2 * state.a
+        return dt * state.v + 0.5 * dt**2 * state.a
 
     def finish(
-        self, state: State, q1: FloatArray, lam: FloatArray, dt: float, r1: FloatArray
+        self, state: State, d: FloatArray, lam: FloatArray, dt: float, r1: FloatArray
     ) -> State:
         """Newmark updates of a and v."""
         assert state.a is not None
-        a1 = (q1 - self._q_hat(state, dt)) / (self.beta * dt**2)
+        a1 = (d - self._d_hat(state, dt)) / (self.beta * dt**2)
         v1 = state.v + dt * ((1.0 - self.gamma) * state.a + self.gamma * a1)
-        return State(state.step + 1, state.t + dt, q1, v1, lam, a1, r1)
+        return State(state.step + 1, state.t + dt, state.q + d, v1, lam, a1, r1)
 
 
 __all__ = ["NewmarkHHT"]

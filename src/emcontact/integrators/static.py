@@ -41,17 +41,17 @@ class QuasiStatic:
 
     def coefficients(self, state: State, dt: float) -> StepCoefficients:
         """No mass term; loads at t_{n+1}."""
-        return StepCoefficients(0.0, state.q, 1.0, 0.0, state.t + dt)
+        return StepCoefficients(0.0, np.zeros_like(state.q), 1.0, 0.0, state.t + dt)
 
     def predictor(self, state: State, dt: float) -> FloatArray:
-        """The previous equilibrium."""
-        return state.q.copy()
+        """The previous equilibrium (d = 0)."""
+        return np.zeros_like(state.q)
 
     def finish(
-        self, state: State, q1: FloatArray, lam: FloatArray, dt: float, r1: FloatArray
+        self, state: State, d: FloatArray, lam: FloatArray, dt: float, r1: FloatArray
     ) -> State:
         """Zero velocity."""
-        return State(state.step + 1, state.t + dt, q1, np.zeros_like(q1), lam)
+        return State(state.step + 1, state.t + dt, state.q + d, np.zeros_like(d), lam)
 
 
 __all__ = ["QuasiStatic"]

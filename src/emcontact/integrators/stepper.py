@@ -13,6 +13,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from emcontact._typing import FloatArray
+from emcontact.assembly.internal_force import ForceMode
 from emcontact.assembly.sparsity import pattern_positions
 from emcontact.assembly.system import InternalForceAssembler
 from emcontact.integrators.base import Scheme, State, StepCoefficients
@@ -20,6 +21,9 @@ from emcontact.model import Model
 from emcontact.solvers.linear import SparseDirectSolver
 from emcontact.solvers.newton import NewtonOptions, StepFailedError, StepReport
 from emcontact.errors import SolverError
+
+
+_ROUNDING = 100.0 * np.finfo(np.float64).eps
 
 
 class Stepper:
@@ -43,6 +47,7 @@ class Stepper:
         pos = pattern_positions(self.assembler.pattern, m.row, m.col)
         self._mass_data = np.zeros(self.assembler.pattern.indices.shape[0])
         np.add.at(self._mass_data, pos, m.data)
+        self._abs_mass = abs(model.mass)
         self._X = model.reference.ravel()
         self._L = max(model.length_scale(), 1e-300)
         self._row_offsets = np.cumsum([0] + [c.n_rows for c in model.constraints])
@@ -70,7 +75,7 @@ class Stepper:
     def force_term(self, state: State, q1: FloatArray, lam: FloatArray, t: float) -> FloatArray:
         """r = f_int(q) - f_ext(t) - G(q)^T lambda at one configuration (HHT bookkeeping)."""
         u = q1 - self._X
-        f, _, bad = self.assembler.assemble(self.scheme.force_mode.ENDPOINT, u, u, False)
+        f, _, bad = self.assembler.assemble(ForceMode.ENDPOINT, u, u, False)
         if bad is not None:
             raise StepFailedError(f"inverted element in body {bad.body!r}, cell {bad.cell}")
         f_c = np.zeros(self.model.n_dofs)
@@ -86,7 +91,7 @@ class Stepper:
         co: StepCoefficients = sch.coefficients(state, dt)
         t1 = state.t + dt
         m = self.model.n_constraint_rows
-        q1 = sch.predictor(state, dt)
+        d = sch.predictor(state, dt)
         lam = state.lam.copy() if state.lam.shape[0] == m else np.zeros(m)
         u_n = state.q - self._X
         f_ext = self.model.external_force(co.load_time)
@@ -96,10 +101,11 @@ class Stepper:
         scale = 1.0
         it = 0
         while True:
-            f_int, K, bad = self.assembler.assemble(sch.force_mode, u_n, q1 - self._X, True)
+            q1 = state.q + d
+            f_int, K, bad = self.assembler.assemble(sch.force_mode, u_n, u_n + d, True)
             if bad is not None:
                 raise StepFailedError(f"inverted element in body {bad.body!r}, cell {bad.cell}")
-            inertia = co.c_mass * (self.model.mass @ (q1 - co.q_hat)) if co.c_mass else 0.0
+            inertia = co.c_mass * (self.model.mass @ (d - co.d_hat)) if co.c_mass else 0.0
             f_c, phi, Fs, Gs, Ts = self._constraint_terms(state.q, q1, lam, t1)
             R = inertia + co.w_new * (f_int - f_ext - f_c)
             if r_old is not None:
@@ -114,7 +120,13 @@ class Stepper:
                 float(np.linalg.norm(f_c)),
             )
             phi_norm = float(np.linalg.norm(phi)) if m else 0.0
-            res_ok = R_norm <= opts.residual_tolerance * f_ref or R_norm == 0.0
+            # R cannot be resolved below the rounding error of its own evaluation: with
+            # c_M ~ 1/dt^2 the inertia term is a difference of terms of size c_M |M| |d|
+            noise = _ROUNDING * (
+                (co.c_mass * float(np.linalg.norm(self._abs_mass @ (np.abs(d) + np.abs(co.d_hat)))))
+                + f_ref
+            )
+            res_ok = R_norm <= max(opts.residual_tolerance * f_ref, noise)
             phi_ok = phi_norm <= opts.increment_tolerance * self._L
             inc_ok = dq_norm <= opts.increment_tolerance * self._L or (it == 0 and R_norm == 0.0)
             if res_ok and phi_ok and inc_ok:
@@ -144,17 +156,16 @@ class Stepper:
             except SolverError as exc:
                 raise StepFailedError(str(exc)) from exc
             dq = dx[: self.model.n_dofs]
-            q1 = q1 + dq
+            d = d + dq
             if m:
                 lam = lam + scale * dx[self.model.n_dofs :]
             dq_norm = float(np.linalg.norm(dq))
             it += 1
-        dq_step = q1 - state.q
-        work = float((f_ext + f_c) @ dq_step)
+        work = float((f_ext + f_c) @ d)
         r1 = np.zeros(0)
         if sch.needs_acceleration and co.w_old != 0.0:
             r1 = self.force_term(state, q1, lam, t1)
-        new = sch.finish(state, q1, lam, dt, r1)
+        new = sch.finish(state, d, lam, dt, r1)
         return new, StepReport(it, R_norm, f_ref, phi_norm, work)
 
 
