@@ -8,9 +8,9 @@ import numpy as np
 import scipy.sparse as sp
 
 from emcontact._typing import FloatArray, IntArray
+from emcontact.assembly.loads import DeadLoad
 from emcontact.constraints.base import Constraint
 from emcontact.elements.geometry import CellGeometry
-from emcontact.assembly.loads import DeadLoad
 from emcontact.mesh.mesh import Mesh
 
 

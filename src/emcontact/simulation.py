@@ -79,7 +79,9 @@ class Results:
     output_dir: Path | None
 
 
-def conserved_quantities(model: Model, assembler: InternalForceAssembler, state: State) -> Conserved:
+def conserved_quantities(
+    model: Model, assembler: InternalForceAssembler, state: State
+) -> Conserved:
     """Energies and momenta of a state, with the model's mass matrix."""
     T, L, J = momenta(model.mass, state.q, state.v, model.dim)
     V = assembler.strain_energy(state.q - model.reference.ravel())
@@ -111,7 +113,13 @@ def initial_state(model: Model, scheme: Scheme, stepper: Stepper) -> State:
 
 
 def _row(
-    model: Model, state: State, c: Conserved, dt: float, work: float, rep: StepReport | None, cuts: int
+    model: Model,
+    state: State,
+    c: Conserved,
+    dt: float,
+    work: float,
+    rep: StepReport | None,
+    cuts: int,
 ) -> dict[str, float]:
     row: dict[str, float] = {
         "step": state.step,

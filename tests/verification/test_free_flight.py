@@ -54,7 +54,7 @@ def test_midpoint_rule_does_not_conserve_energy_for_neo_hooke(dim: int) -> None:
     res = simulate(sc)
     h = res.history
     dE = relative_drift(h["total_energy"])
-    lin, ang = _momenta(h, dim)
+    _, ang = _momenta(h, dim)
     print(f"\nmidpoint {dim}D neo-Hooke: energy drift {dE:.2e}")
     assert dE > 1e-4  # visibly not conserved (the check above could fail)
     assert float(np.abs(ang - ang[0]).max() / np.abs(ang[0]).max()) <= MOMENTUM_TOL

@@ -36,8 +36,12 @@ def test_patch_test_distorted_mesh_reproduces_homogeneous_deformation(dim, model
     else:
         spec = {"generator": "box", "size": [1.0, 1.0, 1.0], "cells": [3, 3, 3]}
         mesh = generate.box((0, 0, 0), (1, 1, 1), (3, 3, 3))
-    sc = scenario_from_dict({"simulation": {"integrator": "static", "time_step": 0.5,
-                                            "end_time": 1.0}, "body": [_body(spec, model)]})
+    sc = scenario_from_dict(
+        {
+            "simulation": {"integrator": "static", "time_step": 0.5, "end_time": 1.0},
+            "body": [_body(spec, model)],
+        }
+    )
     model_ = build_model(sc)
     bnodes = np.unique(boundary_facets(mesh.cells, mesh.cell_type))
     interior = np.setdiff1d(np.arange(mesh.n_nodes), bnodes)
@@ -78,7 +82,7 @@ def _cantilever(integrator: str):
 
 
 def test_held_support_conserves_energy_but_not_linear_momentum() -> None:
-    sc, model = _cantilever("energy_momentum")
+    _, model = _cantilever("energy_momentum")
     res = run(model, EnergyMomentum(), RunSettings(0.05, 5.0, 0))
     assert res.completed, res.message
     h = res.history
@@ -128,7 +132,7 @@ def test_second_order_convergence_in_time() -> None:
     ns = np.array([40, 80, 160, 320])
     errs = [np.abs(simulate(_soft_bar(int(n))).final_state.q - ref).max() for n in ns]
     slope = np.polyfit(np.log(1.0 / ns), np.log(errs), 1)[0]
-    print(f"\nenergy-momentum: errors {['%.2e' % e for e in errs]}, fitted slope {slope:.3f}")
+    print(f"\nenergy-momentum: errors {[f'{e:.2e}' for e in errs]}, fitted slope {slope:.3f}")
     assert abs(slope - 2.0) <= 0.2
 
 

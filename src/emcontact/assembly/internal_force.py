@@ -28,6 +28,7 @@ from enum import IntEnum
 import numpy as np
 from numba import get_num_threads, njit, prange
 
+from emcontact._typing import FloatArray, IntArray
 from emcontact.materials.base import (
     algorithmic_stress,
     energy_density,
@@ -89,7 +90,9 @@ def _make_element_forces(DIM: int, NEN: int):  # type: ignore[no-untyped-def]
     VJ = (0, 1, 1) if DIM == 2 else (0, 1, 2, 1, 2, 2)
 
     @njit(cache=True)
-    def _cells_range(c0, c1, mode, model, lam, mu, cells, dNdX, wdV, ua, ub, want_tangent, fe, ke, status):  # type: ignore[no-untyped-def]
+    def _cells_range(  # type: ignore[no-untyped-def]
+        c0, c1, mode, model, lam, mu, cells, dNdX, wdV, ua, ub, want_tangent, fe, ke, status
+    ):
         dim = DIM
         nen = NEN
         nv = NV
@@ -115,8 +118,8 @@ def _make_element_forces(DIM: int, NEN: int):  # type: ignore[no-untyped-def]
                 fe[c, r] = 0.0
             if want_tangent:
                 for r in range(nen * dim):
-                    for s in range(nen * dim):
-                        ke[c, r, s] = 0.0
+                    for s_ in range(nen * dim):
+                        ke[c, r, s_] = 0.0
             for q in range(n_qp):
                 dN = dNdX[c, q]
                 w = wdV[c, q]
@@ -210,7 +213,9 @@ def _make_element_forces(DIM: int, NEN: int):  # type: ignore[no-untyped-def]
             status[c] = st
 
     @njit(cache=True, parallel=True)
-    def kernel(mode, model, lam, mu, cells, dNdX, wdV, ua, ub, want_tangent, fe, ke, status, n_chunks):  # type: ignore[no-untyped-def]
+    def kernel(  # type: ignore[no-untyped-def]
+        mode, model, lam, mu, cells, dNdX, wdV, ua, ub, want_tangent, fe, ke, status, n_chunks
+    ):
         n_cells = wdV.shape[0]
         for chunk in prange(n_chunks):
             _cells_range(
@@ -224,9 +229,21 @@ def _make_element_forces(DIM: int, NEN: int):  # type: ignore[no-untyped-def]
 _ELEMENT_FORCES = {2: _make_element_forces(2, 4), 3: _make_element_forces(3, 8)}
 
 
-def element_forces(  # type: ignore[no-untyped-def]
-    mode, model, lam, mu, cells, dNdX, wdV, ua, ub, want_tangent, fe, ke, status
-):
+def element_forces(
+    mode: int,
+    model: int,
+    lam: float,
+    mu: float,
+    cells: IntArray,
+    dNdX: FloatArray,
+    wdV: FloatArray,
+    ua: FloatArray,
+    ub: FloatArray,
+    want_tangent: bool,
+    fe: FloatArray,
+    ke: FloatArray,
+    status: IntArray,
+) -> None:
     """Per-cell forces ``fe`` (n_cells, n_en*dim) and tangents ``ke`` (n_cells, n_en*dim, n_en*dim).
 
     ``ua``, ``ub``: nodal displacements of the two configurations, *shape* ``(n_nodes, dim)``.
@@ -242,7 +259,7 @@ def element_forces(  # type: ignore[no-untyped-def]
 @njit(cache=True, parallel=True)
 def cell_strain_energies(model, lam, mu, cells, dNdX, wdV, u, out):  # type: ignore[no-untyped-def]
     """Per-cell stored energy int W(C) dV into ``out`` (n_cells,); NaN where det F <= 0."""
-    n_cells, n_qp, nen, dim = dNdX.shape
+    n_cells, n_qp, _, dim = dNdX.shape
     for c in prange(n_cells):
         F = np.empty((dim, dim))
         C = np.empty((dim, dim))

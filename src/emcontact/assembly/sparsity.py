@@ -20,6 +20,7 @@ def cell_dof_table(cells: IntArray, dim: int) -> IntArray:
 
     Args:
         cells: Global node ids per cell. *Shape:* ``(n_cells, n_en)``.
+        dim: Spatial dimension.
 
     Returns:
         *Shape:* ``(n_cells, n_en * dim)``.
@@ -69,7 +70,9 @@ class MatrixPattern:
         return sp.csr_matrix((data, self.indices, self.indptr), shape=(self.n, self.n))
 
 
-def build_pattern(cell_dof_tables: list[IntArray], n: int, extra_diagonal: bool = True) -> MatrixPattern:
+def build_pattern(
+    cell_dof_tables: list[IntArray], n: int, extra_diagonal: bool = True
+) -> MatrixPattern:
     """Union sparsity of several cell-dof tables (one per body), plus the diagonal.
 
     Args:
@@ -95,8 +98,6 @@ def build_pattern(cell_dof_tables: list[IntArray], n: int, extra_diagonal: bool 
         _csr_positions(indptr, indices, t.astype(np.int64), out)
         positions.append(out)
     return MatrixPattern(indptr, indices, tuple(positions), n)
-
-
 
 
 def pattern_positions(pattern: MatrixPattern, rows: IntArray, cols: IntArray) -> IntArray:

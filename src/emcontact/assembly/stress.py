@@ -18,7 +18,7 @@ from emcontact.model import BodyModel
 
 @njit(cache=True, parallel=True)
 def _cell_cauchy(model, lam, mu, cells, dNdX, wdV, u, out):  # type: ignore[no-untyped-def]
-    n_cells, n_qp, nen, dim = dNdX.shape
+    n_cells, n_qp, _, dim = dNdX.shape
     for c in prange(n_cells):
         F = np.empty((dim, dim))
         C = np.empty((dim, dim))

@@ -91,11 +91,14 @@ def _cmd_run(args: argparse.Namespace) -> int:
     e0 = h["total_energy"][0]
     drift = (h["total_energy"] - h["external_work"] - e0) / (abs(e0) or 1.0)
     print(
-        f"{len(h['step']) - 1} steps to t = {h['time'][-1]:.6g} in {time.perf_counter() - t0:.2f} s; "
+        f"{len(h['step']) - 1} steps to t = {h['time'][-1]:.6g} "
+        f"in {time.perf_counter() - t0:.2f} s; "
         f"max |relative energy drift| {abs(drift).max():.3e}; outputs in {out}"
     )
     if not res.completed:
-        print(f"emcontact: run failed: {res.message} (outputs so far kept in {out})", file=sys.stderr)
+        print(
+            f"emcontact: run failed: {res.message} (outputs so far kept in {out})", file=sys.stderr
+        )
         return 1
     return 0
 

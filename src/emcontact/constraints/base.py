@@ -50,7 +50,10 @@ class Constraint(Protocol):
         ...
 
     def force_matrix(self, q_n: FloatArray, q_1: FloatArray, mode: ForceMode) -> sp.csr_matrix:
-        """The matrix F whose transpose maps multipliers to forces. *Shape:* ``(n_rows, n_dofs)``."""
+        """The matrix F whose transpose maps multipliers to forces.
+
+        *Shape:* ``(n_rows, n_dofs)``.
+        """
         ...
 
     def force_tangent(

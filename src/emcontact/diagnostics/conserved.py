@@ -40,9 +40,9 @@ class Conserved:
         return self.kinetic_energy + self.strain_energy
 
 
-def momenta(mass: sp.csr_matrix, q: FloatArray, v: FloatArray, dim: int) -> tuple[
-    float, FloatArray, FloatArray
-]:
+def momenta(
+    mass: sp.csr_matrix, q: FloatArray, v: FloatArray, dim: int
+) -> tuple[float, FloatArray, FloatArray]:
     """Kinetic energy, linear and angular momentum.
 
     Args:

@@ -22,7 +22,8 @@ class CellGeometry:
     """Reference geometry of all cells of one mesh.
 
     Attributes:
-        dNdX: Material gradients of the shape functions. *Shape:* ``(n_cells, n_qp, n_cell_nodes, dim)``.
+        dNdX: Material gradients of the shape functions.
+            *Shape:* ``(n_cells, n_qp, n_cell_nodes, dim)``.
         wdV: Integration weights w_qp * det J * thickness. *Shape:* ``(n_cells, n_qp)``.
         N: Shape function values at the Gauss points. *Shape:* ``(n_qp, n_cell_nodes)``.
     """

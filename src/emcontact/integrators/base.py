@@ -93,8 +93,10 @@ class Scheme(Protocol):
     def finish(
         self, state: State, d: FloatArray, lam: FloatArray, dt: float, r1: FloatArray
     ) -> State:
-        """The state at t_{n+1} from the converged increment d and lambda; ``r1`` is the force
-        term f_int(q_{n+1}) - f_ext(t_{n+1}) - G^T lambda (used by HHT-alpha)."""
+        """The state at t_{n+1} from the converged increment d and lambda.
+
+        ``r1`` is the force term f_int(q_{n+1}) - f_ext(t_{n+1}) - G^T lambda (HHT-alpha).
+        """
         ...
 
 

@@ -55,7 +55,7 @@ class EnergyMomentum:
         return StepCoefficients(2.0 / dt**2, dt * state.v, 1.0, 0.0, state.t + 0.5 * dt)
 
     def predictor(self, state: State, dt: float) -> FloatArray:
-        """d = dt v_n."""
+        """D = dt v_n."""
         return dt * state.v
 
     def finish(

@@ -16,12 +16,11 @@ from emcontact._typing import FloatArray
 from emcontact.assembly.internal_force import ForceMode
 from emcontact.assembly.sparsity import pattern_positions
 from emcontact.assembly.system import InternalForceAssembler
+from emcontact.errors import SolverError
 from emcontact.integrators.base import Scheme, State, StepCoefficients
 from emcontact.model import Model
 from emcontact.solvers.linear import SparseDirectSolver
 from emcontact.solvers.newton import NewtonOptions, StepFailedError, StepReport
-from emcontact.errors import SolverError
-
 
 _ROUNDING = 100.0 * np.finfo(np.float64).eps
 
@@ -55,7 +54,9 @@ class Stepper:
     # -- pieces ---------------------------------------------------------------------------
     def _constraint_terms(
         self, q_n: FloatArray, q1: FloatArray, lam: FloatArray, t1: float
-    ) -> tuple[FloatArray, FloatArray, list[sp.csr_matrix], list[sp.csr_matrix], list[sp.csr_matrix]]:
+    ) -> tuple[
+        FloatArray, FloatArray, list[sp.csr_matrix], list[sp.csr_matrix], list[sp.csr_matrix]
+    ]:
         mode = self.scheme.force_mode
         f_c = np.zeros(self.model.n_dofs)
         phis, Fs, Gs, Ts = [], [], [], []
@@ -73,7 +74,7 @@ class Stepper:
         return f_c, phi, Fs, Gs, Ts
 
     def force_term(self, state: State, q1: FloatArray, lam: FloatArray, t: float) -> FloatArray:
-        """r = f_int(q) - f_ext(t) - G(q)^T lambda at one configuration (HHT bookkeeping)."""
+        """R = f_int(q) - f_ext(t) - G(q)^T lambda at one configuration (HHT bookkeeping)."""
         u = q1 - self._X
         f, _, bad = self.assembler.assemble(ForceMode.ENDPOINT, u, u, False)
         if bad is not None:

@@ -95,8 +95,10 @@ def make_scheme(scenario: Scenario) -> Scheme:
     return QuasiStatic()
 
 
-def _spin_velocity(X: FloatArray, masses: FloatArray, v0: FloatArray, omega: FloatArray) -> FloatArray:
-    """v = v0 + omega x (X - X_c), X_c the centre of mass. *Shape:* ``(n_nodes, dim)``."""
+def _spin_velocity(
+    X: FloatArray, masses: FloatArray, v0: FloatArray, omega: FloatArray
+) -> FloatArray:
+    """V = v0 + omega x (X - X_c), X_c the centre of mass. *Shape:* ``(n_nodes, dim)``."""
     xc = (masses[:, None] * X).sum(axis=0) / masses.sum()
     r = X - xc
     if X.shape[1] == 2:
@@ -115,7 +117,9 @@ def _check_set(mesh: Mesh, name: str, key: str, facets: bool) -> None:
         raise ScenarioError(key, f"unknown {kind} set {name!r} in the mesh (known: {known})")
 
 
-def _nodal_constraints(bodies: list[tuple[BodySpec, BodyModel]], dim: int, X: FloatArray) -> list[Constraint]:
+def _nodal_constraints(
+    bodies: list[tuple[BodySpec, BodyModel]], dim: int, X: FloatArray
+) -> list[Constraint]:
     """Merge held sets and prescribed motions into one block, one row per constrained dof."""
     per_dof: dict[int, tuple[float, float, str]] = {}
     for i, (spec, b) in enumerate(bodies):
@@ -143,9 +147,11 @@ def _nodal_constraints(bodies: list[tuple[BodySpec, BodyModel]], dim: int, X: Fl
     if not per_dof:
         return []
     dofs = np.array(sorted(per_dof), dtype=np.int64)
-    disp = np.array([per_dof[d][0] for d in dofs])
-    ramp = np.array([per_dof[d][1] for d in dofs])
-    return [NodalConstraint(dofs, X.ravel()[dofs], disp, ramp, X.size, "fixed/prescribed sets")]
+    disp_all = np.array([per_dof[d][0] for d in dofs])
+    ramp_all = np.array([per_dof[d][1] for d in dofs])
+    return [
+        NodalConstraint(dofs, X.ravel()[dofs], disp_all, ramp_all, X.size, "fixed/prescribed sets")
+    ]
 
 
 def build_model(scenario: Scenario) -> Model:
@@ -170,14 +176,18 @@ def build_model(scenario: Scenario) -> Model:
             raise ScenarioError(f"body[{i}].mesh", str(exc)) from exc
         mat = spec.material
         lam, mu = lame_parameters(mat.youngs_modulus, mat.poisson_ratio)
-        model_id = MODEL_SVK if mat.model is MaterialModel.SAINT_VENANT_KIRCHHOFF else MODEL_NEO_HOOKE
+        model_id = (
+            MODEL_SVK if mat.model is MaterialModel.SAINT_VENANT_KIRCHHOFF else MODEL_NEO_HOOKE
+        )
         cells = mesh.cells + int(offsets[i])
         b = BodyModel(
             spec.name, mesh, int(offsets[i]), model_id, lam, mu, mat.density, thickness, geo,
             np.ascontiguousarray(cells), cell_dof_table(cells, dim),
         )  # fmt: skip
         bodies.append((spec, b))
-        node_mass = node_mass + node_mass_matrix(cells, geo.N, geo.wdV, mat.density, n_nodes, lumped)
+        node_mass = node_mass + node_mass_matrix(
+            cells, geo.N, geo.wdV, mat.density, n_nodes, lumped
+        )
     X = np.concatenate([m.nodes for m in meshes], axis=0)
     masses = np.asarray(node_mass.sum(axis=1)).ravel()
     v0 = np.zeros((n_nodes, dim))

@@ -40,7 +40,7 @@ def test_tangent_matches_finite_differences(dim, material, mode, rng) -> None:
     asm = InternalForceAssembler(model)
     ua = _distorted(model, rng, 0.05)
     ub = _distorted(model, rng, 0.08)
-    f, K, bad = asm.assemble(mode, ua, ub, True)
+    _, K, bad = asm.assemble(mode, ua, ub, True)
     assert bad is None
     K = K.toarray().copy()
     h = 1e-6

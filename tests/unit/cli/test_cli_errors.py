@@ -212,7 +212,9 @@ CASES: list[Bad] = [
         ("expected an integer", "4.5"),
         put(f"{G}/cells", [4.5, 1]),
     ),
-    Bad("type_fixed_str", "body[0].fixed", ("list of strings", "'left'"), put(f"{B}/fixed", "left")),
+    Bad(
+        "type_fixed_str", "body[0].fixed", ("list of strings", "'left'"), put(f"{B}/fixed", "left")
+    ),
     Bad("type_material_str", "body[0].material", ("table", "'steel'"), put(M, "steel")),
     Bad(
         "type_velocity_len",
@@ -221,10 +223,19 @@ CASES: list[Bad] = [
         put(f"{B}/initial_velocity", [1.0, 0.0, 0.0]),
     ),
     Bad("type_body_table", "body", ("array of tables",), put("body", {"name": "bar"})),
-    Bad("missing_density", "body[0].material.density", ("required key missing",), drop(f"{M}/density")),
+    Bad(
+        "missing_density",
+        "body[0].material.density",
+        ("required key missing",),
+        drop(f"{M}/density"),
+    ),
     # out-of-range values
-    Bad("nu_half", "body[0].material.poisson_ratio", ("(got 0.5)",), put(f"{M}/poisson_ratio", 0.5)),
-    Bad("nu_above", "body[0].material.poisson_ratio", ("(got 0.7)",), put(f"{M}/poisson_ratio", 0.7)),
+    Bad(
+        "nu_half", "body[0].material.poisson_ratio", ("(got 0.5)",), put(f"{M}/poisson_ratio", 0.5)
+    ),
+    Bad(
+        "nu_above", "body[0].material.poisson_ratio", ("(got 0.7)",), put(f"{M}/poisson_ratio", 0.7)
+    ),
     Bad(
         "nu_minus_one",
         "body[0].material.poisson_ratio",
@@ -241,7 +252,9 @@ CASES: list[Bad] = [
         put(f"{M}/youngs_modulus", -100.0),
     ),
     Bad("dt_zero", "simulation.time_step", ("(got 0.0)",), put("simulation/time_step", 0.0)),
-    Bad("dt_negative", "simulation.time_step", ("(got -0.01)",), put("simulation/time_step", -0.01)),
+    Bad(
+        "dt_negative", "simulation.time_step", ("(got -0.01)",), put("simulation/time_step", -0.01)
+    ),
     Bad("end_negative", "simulation.end_time", ("(got -1.0)",), put("simulation/end_time", -1.0)),
     Bad("cells_zero", "body[0].mesh.cells[1]", ("(got 0)",), put(f"{G}/cells", [4, 0])),
     Bad(
@@ -296,7 +309,12 @@ CASES: list[Bad] = [
             second_bar("block"),
             put(
                 "body/1/mesh",
-                {"generator": "box", "origin": [0.0, 5.0, 0.0], "size": [1, 1, 1], "cells": [1, 1, 1]},
+                {
+                    "generator": "box",
+                    "origin": [0.0, 5.0, 0.0],
+                    "size": [1, 1, 1],
+                    "cells": [1, 1, 1],
+                },
             ),
             put("body/1/fixed", []),
         ),
@@ -481,9 +499,7 @@ def test_base_scenarios_are_valid(workdir: Path, capsys: pytest.CaptureFixture[s
 
 
 @pytest.mark.parametrize("case", CASES, ids=[c.id for c in CASES])
-def test_bad_input_validate(
-    case: Bad, workdir: Path, capsys: pytest.CaptureFixture[str]
-) -> None:
+def test_bad_input_validate(case: Bad, workdir: Path, capsys: pytest.CaptureFixture[str]) -> None:
     source, sets = prepare(case, workdir)
     status, out, err = run_main(["validate", source, *sets], capsys)
     check_error(case, source, status, err)
@@ -530,7 +546,7 @@ def test_bad_input_subprocess(case_id: str, workdir: Path) -> None:
         )
         for name, args in commands.items()
     }
-    for name, proc in procs.items():
+    for proc in procs.values():
         _, err = proc.communicate(timeout=120)
         check_error(case, source, proc.returncode, err)
     assert not out.exists()
