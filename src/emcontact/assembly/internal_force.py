@@ -82,151 +82,141 @@ def _det(F):  # type: ignore[no-untyped-def]
     )
 
 
-def _make_element_forces(DIM: int, NEN: int):  # type: ignore[no-untyped-def]
-    """Element kernel with the dimension and node count as compile-time constants."""
-    NV = 3 if DIM == 2 else 6
-    NE = NEN * DIM
-    VI = (0, 1, 0) if DIM == 2 else (0, 1, 2, 0, 1, 0)
-    VJ = (0, 1, 1) if DIM == 2 else (0, 1, 2, 1, 2, 2)
-
-    @njit(cache=True)
-    def _cells_range(  # type: ignore[no-untyped-def]
-        c0, c1, mode, model, lam, mu, cells, dNdX, wdV, ua, ub, want_tangent, fe, ke, status
-    ):
-        dim = DIM
-        nen = NEN
-        nv = NV
-        ne = NE
-        n_qp = wdV.shape[1]
-        Fa = np.empty((dim, dim))
-        Fb = np.empty((dim, dim))
-        Ff = np.empty((dim, dim))
-        Ca = np.empty((dim, dim))
-        Cb = np.empty((dim, dim))
-        Cf = np.empty((dim, dim))
-        S = np.empty((dim, dim))
-        P = np.empty((dim, dim))
-        D = np.empty((dim, dim, dim, dim))
-        Bf = np.empty((nv, ne))
-        Bt = np.empty((nv, ne))
-        Dv = np.empty((nv, nv))
-        DB = np.empty((nv, ne))
-        for c in range(c0, c1):
-            cn = cells[c]
-            st = 0
+@njit(cache=True)
+def _cells_range(  # type: ignore[no-untyped-def]
+    c0, c1, mode, model, lam, mu, cells, dNdX, wdV, ua, ub, want_tangent, fe, ke, status
+):
+    n_qp, nen, dim = dNdX.shape[1], dNdX.shape[2], dNdX.shape[3]
+    nv = 3 if dim == 2 else 6
+    ne = nen * dim
+    # Voigt pairs (I, J): 2D 00, 11, 01; 3D 00, 11, 22, 01, 12, 02
+    VI = np.array([0, 1, 0]) if dim == 2 else np.array([0, 1, 2, 0, 1, 0])
+    VJ = np.array([0, 1, 1]) if dim == 2 else np.array([0, 1, 2, 1, 2, 2])
+    Fa = np.empty((dim, dim))
+    Fb = np.empty((dim, dim))
+    Ff = np.empty((dim, dim))
+    Ca = np.empty((dim, dim))
+    Cb = np.empty((dim, dim))
+    Cf = np.empty((dim, dim))
+    S = np.empty((dim, dim))
+    P = np.empty((dim, dim))
+    D = np.empty((dim, dim, dim, dim))
+    Bf = np.empty((nv, ne))
+    Bt = np.empty((nv, ne))
+    Dv = np.empty((nv, nv))
+    DB = np.empty((nv, ne))
+    for c in range(c0, c1):
+        cn = cells[c]
+        st = 0
+        for r in range(nen * dim):
+            fe[c, r] = 0.0
+        if want_tangent:
             for r in range(nen * dim):
-                fe[c, r] = 0.0
-            if want_tangent:
-                for r in range(nen * dim):
-                    for s_ in range(nen * dim):
-                        ke[c, r, s_] = 0.0
-            for q in range(n_qp):
-                dN = dNdX[c, q]
-                w = wdV[c, q]
-                _deformation_gradient(ub, cn, dN, Fb)
-                if _det(Fb) <= 0.0:
-                    st = 1
-                    break
-                if mode == 0:
-                    _right_cauchy_green(Fb, Cb)
-                    st = pk2_stress(model, lam, mu, Cb, S)
-                    if want_tangent and st == 0:
-                        st = material_tangent(model, lam, mu, Cb, D)
-                    for i in range(dim):
-                        for J in range(dim):
-                            Ff[i, J] = Fb[i, J]
-                    geo = 1.0
-                    cfac = 1.0
-                else:
-                    _deformation_gradient(ua, cn, dN, Fa)
-                    for i in range(dim):
-                        for J in range(dim):
-                            Ff[i, J] = 0.5 * (Fa[i, J] + Fb[i, J])
-                    geo = 0.5
-                    if mode == 1:
-                        if _det(Ff) <= 0.0:
-                            st = 1
-                            break
-                        _right_cauchy_green(Ff, Cf)
-                        st = pk2_stress(model, lam, mu, Cf, S)
-                        if want_tangent and st == 0:
-                            st = material_tangent(model, lam, mu, Cf, D)
-                        cfac = 0.5
-                    else:
-                        _right_cauchy_green(Fa, Ca)
-                        _right_cauchy_green(Fb, Cb)
-                        st = algorithmic_stress(model, lam, mu, Ca, Cb, S, D)
-                        cfac = 1.0
-                if st != 0:
-                    break
-                # force: P = F_f S
+                for s_ in range(nen * dim):
+                    ke[c, r, s_] = 0.0
+        for q in range(n_qp):
+            dN = dNdX[c, q]
+            w = wdV[c, q]
+            _deformation_gradient(ub, cn, dN, Fb)
+            if _det(Fb) <= 0.0:
+                st = 1
+                break
+            if mode == 0:
+                _right_cauchy_green(Fb, Cb)
+                st = pk2_stress(model, lam, mu, Cb, S)
+                if want_tangent and st == 0:
+                    st = material_tangent(model, lam, mu, Cb, D)
                 for i in range(dim):
                     for J in range(dim):
-                        s = 0.0
-                        for K in range(dim):
-                            s += Ff[i, K] * S[K, J]
-                        P[i, J] = s
+                        Ff[i, J] = Fb[i, J]
+                geo = 1.0
+                cfac = 1.0
+            else:
+                _deformation_gradient(ua, cn, dN, Fa)
+                for i in range(dim):
+                    for J in range(dim):
+                        Ff[i, J] = 0.5 * (Fa[i, J] + Fb[i, J])
+                geo = 0.5
+                if mode == 1:
+                    if _det(Ff) <= 0.0:
+                        st = 1
+                        break
+                    _right_cauchy_green(Ff, Cf)
+                    st = pk2_stress(model, lam, mu, Cf, S)
+                    if want_tangent and st == 0:
+                        st = material_tangent(model, lam, mu, Cf, D)
+                    cfac = 0.5
+                else:
+                    _right_cauchy_green(Fa, Ca)
+                    _right_cauchy_green(Fb, Cb)
+                    st = algorithmic_stress(model, lam, mu, Ca, Cb, S, D)
+                    cfac = 1.0
+            if st != 0:
+                break
+            # force: P = F_f S
+            for i in range(dim):
+                for J in range(dim):
+                    s = 0.0
+                    for K in range(dim):
+                        s += Ff[i, K] * S[K, J]
+                    P[i, J] = s
+            for a in range(nen):
+                for i in range(dim):
+                    s = 0.0
+                    for J in range(dim):
+                        s += P[i, J] * dN[a, J]
+                    fe[c, a * dim + i] += w * s
+            if not want_tangent:
+                continue
+            Ft = Ff if mode == 1 else Fb
+            # Voigt form: K_mat = Bf^T Dv (c Bt), inner loops over the n_en*dim columns
+            for v in range(nv):
+                I, J = VI[v], VJ[v]
                 for a in range(nen):
                     for i in range(dim):
-                        s = 0.0
-                        for J in range(dim):
-                            s += P[i, J] * dN[a, J]
-                        fe[c, a * dim + i] += w * s
-                if not want_tangent:
-                    continue
-                Ft = Ff if mode == 1 else Fb
-                # Voigt form: K_mat = Bf^T Dv (c Bt), inner loops over the n_en*dim columns
-                for v in range(nv):
-                    I, J = VI[v], VJ[v]
-                    for a in range(nen):
-                        for i in range(dim):
-                            r = a * dim + i
-                            if I == J:
-                                Bf[v, r] = Ff[i, I] * dN[a, I]
-                                Bt[v, r] = 2.0 * cfac * Ft[i, I] * dN[a, I]
-                            else:
-                                Bf[v, r] = Ff[i, I] * dN[a, J] + Ff[i, J] * dN[a, I]
-                                Bt[v, r] = 2.0 * cfac * (Ft[i, I] * dN[a, J] + Ft[i, J] * dN[a, I])
-                for v in range(nv):
+                        r = a * dim + i
+                        if I == J:
+                            Bf[v, r] = Ff[i, I] * dN[a, I]
+                            Bt[v, r] = 2.0 * cfac * Ft[i, I] * dN[a, I]
+                        else:
+                            Bf[v, r] = Ff[i, I] * dN[a, J] + Ff[i, J] * dN[a, I]
+                            Bt[v, r] = 2.0 * cfac * (Ft[i, I] * dN[a, J] + Ft[i, J] * dN[a, I])
+            for v in range(nv):
+                for x in range(nv):
+                    Dv[v, x] = D[VI[v], VJ[v], VI[x], VJ[x]]
+            for v in range(nv):
+                for s_ in range(ne):
+                    acc = 0.0
                     for x in range(nv):
-                        Dv[v, x] = D[VI[v], VJ[v], VI[x], VJ[x]]
+                        acc += Dv[v, x] * Bt[x, s_]
+                    DB[v, s_] = w * acc
+            for a in range(nen):
+                for b in range(nen):
+                    g = 0.0
+                    for J in range(dim):
+                        for L in range(dim):
+                            g += dN[a, J] * S[J, L] * dN[b, L]
+                    g *= geo * w
+                    for i in range(dim):
+                        ke[c, a * dim + i, b * dim + i] += g
+            for r in range(ne):
                 for v in range(nv):
+                    bf = Bf[v, r]
                     for s_ in range(ne):
-                        acc = 0.0
-                        for x in range(nv):
-                            acc += Dv[v, x] * Bt[x, s_]
-                        DB[v, s_] = w * acc
-                for a in range(nen):
-                    for b in range(nen):
-                        g = 0.0
-                        for J in range(dim):
-                            for L in range(dim):
-                                g += dN[a, J] * S[J, L] * dN[b, L]
-                        g *= geo * w
-                        for i in range(dim):
-                            ke[c, a * dim + i, b * dim + i] += g
-                for r in range(ne):
-                    for v in range(nv):
-                        bf = Bf[v, r]
-                        for s_ in range(ne):
-                            ke[c, r, s_] += bf * DB[v, s_]
-            status[c] = st
-
-    @njit(cache=True, parallel=True)
-    def kernel(  # type: ignore[no-untyped-def]
-        mode, model, lam, mu, cells, dNdX, wdV, ua, ub, want_tangent, fe, ke, status, n_chunks
-    ):
-        n_cells = wdV.shape[0]
-        for chunk in prange(n_chunks):
-            _cells_range(
-                chunk * n_cells // n_chunks, (chunk + 1) * n_cells // n_chunks,
-                mode, model, lam, mu, cells, dNdX, wdV, ua, ub, want_tangent, fe, ke, status,
-            )  # fmt: skip
-
-    return kernel
+                        ke[c, r, s_] += bf * DB[v, s_]
+        status[c] = st
 
 
-_ELEMENT_FORCES = {2: _make_element_forces(2, 4), 3: _make_element_forces(3, 8)}
+@njit(cache=True, parallel=True)
+def _element_forces_parallel(  # type: ignore[no-untyped-def]
+    mode, model, lam, mu, cells, dNdX, wdV, ua, ub, want_tangent, fe, ke, status, n_chunks
+):
+    n_cells = wdV.shape[0]
+    for chunk in prange(n_chunks):
+        _cells_range(
+            chunk * n_cells // n_chunks, (chunk + 1) * n_cells // n_chunks,
+            mode, model, lam, mu, cells, dNdX, wdV, ua, ub, want_tangent, fe, ke, status,
+        )  # fmt: skip
 
 
 def element_forces(
@@ -248,10 +238,10 @@ def element_forces(
 
     ``ua``, ``ub``: nodal displacements of the two configurations, *shape* ``(n_nodes, dim)``.
     ``status[c]`` is set to 1 when det F <= 0 (or the material rejects C) at a Gauss point.
-    Dispatches to the kernel compiled for the dimension (quad4 in 2D, hex8 in 3D).
+    The cells are processed in ``4 * threads`` chunks in parallel.
     """
     n_chunks = max(1, min(dNdX.shape[0], 4 * get_num_threads()))
-    _ELEMENT_FORCES[dNdX.shape[3]](
+    _element_forces_parallel(
         mode, model, lam, mu, cells, dNdX, wdV, ua, ub, want_tangent, fe, ke, status, n_chunks
     )
 

@@ -82,6 +82,8 @@ def _cmd_run(args: argparse.Namespace) -> int:
     scenario = load_scenario(args.scenario, args.overrides)
     build(scenario)  # every input error surfaces here, before anything is written
     out = args.out if args.out is not None else Path("results") / (scenario.name or "run")
+    if out.exists() and not out.is_dir():
+        raise ScenarioError("--out", f"exists and is not a folder (got {str(out)!r})")
     progress = None if args.quiet else _ProgressLine()
     t0 = time.perf_counter()
     res = simulate(scenario, out, progress)

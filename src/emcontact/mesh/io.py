@@ -15,6 +15,8 @@ Nodes not used by any body cell are dropped and the rest renumbered in file orde
 
 from __future__ import annotations
 
+import contextlib
+import io
 import logging
 import os
 from collections.abc import Mapping
@@ -75,8 +77,10 @@ def _read_meshio(path: Path, file_format: str | None) -> Any:
         raise MeshError(f"mesh file not found: {path}")
     if not path.is_file():
         raise MeshError(f"mesh path is not a file: {path}")
+    noise = io.StringIO()  # meshio prints its own complaints; the MeshError below says it once
     try:
-        return meshio.read(path, file_format=file_format)
+        with contextlib.redirect_stdout(noise), contextlib.redirect_stderr(noise):
+            return meshio.read(path, file_format=file_format)
     except SystemExit as exc:  # meshio exits when no candidate format can read the file
         fmt = f" as {file_format}" if file_format else ""
         raise MeshError(f"cannot read mesh file {path}{fmt}: not a valid mesh file") from exc

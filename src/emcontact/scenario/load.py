@@ -21,6 +21,10 @@ Layout of a scenario file::
     [[body.prescribed]]              # PrescribedMotionSpec, optional, repeatable
     [[body.traction]]                # TractionSpec, optional, repeatable
 
+    [[contact]]                      # ContactSpec, optional, repeatable (2D only)
+    nonmortar = "ring"               # a body name, or "body.facet_set"
+    mortar = "floor.top"
+
 Validation is strict: unknown keys, wrong types and values out of range raise
 :class:`~emcontact.errors.ScenarioError` naming the full key path.
 """
@@ -43,6 +47,7 @@ from emcontact.scenario import builtin
 from emcontact.scenario.schema import (
     MESH_SPEC_TYPES,
     BodySpec,
+    ContactSpec,
     FileMeshSpec,
     MaterialSpec,
     MeshGenerator,
@@ -59,7 +64,7 @@ from emcontact.scenario.schema import (
     short_repr,
 )
 
-_TOP_KEYS = ("name", "description", "simulation", "solver", "body")
+_TOP_KEYS = ("name", "description", "simulation", "solver", "body", "contact")
 
 _C = TypeVar("_C")
 
@@ -179,7 +184,8 @@ def scenario_from_dict(
 
     Args:
         data: Top-level table with ``simulation``, optional ``solver``, ``body`` (a list of
-            tables) and optional ``name`` and ``description``.
+            tables), optional ``contact`` (a list of tables) and optional ``name`` and
+            ``description``.
         base_dir: Folder that relative mesh file paths are resolved against (the current
             working directory when ``None``); stored as ``Scenario.base_dir``.
         name: Scenario name used when ``data`` has no top-level ``name``.
@@ -210,6 +216,10 @@ def scenario_from_dict(
         _build_body(t, f"body[{i}]", base_dir)
         for i, t in enumerate(_table_list(data["body"], "body"))
     )
+    contacts = tuple(
+        _build(ContactSpec, t, f"contact[{i}]")
+        for i, t in enumerate(_table_list(data.get("contact", []), "contact"))
+    )
     scenario_name = data.get("name", name)
     if not isinstance(scenario_name, str):
         raise bad_value("name", "expected a string", scenario_name)
@@ -220,6 +230,7 @@ def scenario_from_dict(
             "simulation": simulation,
             "solver": solver,
             "bodies": bodies,
+            "contacts": contacts,
             "base_dir": base_dir,
             "name": scenario_name,
         },
@@ -423,10 +434,18 @@ def _plain(value: object) -> Any:
     return value
 
 
+#: ``[solver]`` keys that only matter for scenarios with contact pairs.
+CONTACT_SOLVER_KEYS = ("max_active_set_iterations", "contact_tolerance")
+
+_SOLVER_DEFAULTS: dict[str, Any] = _plain(SolverSpec())
+
+
 def scenario_to_dict(s: Scenario) -> dict[str, Any]:
     """A TOML-shaped mapping with every default written out (enums as values, paths as strings).
 
-    ``scenario_from_dict(scenario_to_dict(s))`` equals ``s``.
+    Exceptions: a scenario without contact pairs gets no ``contact`` key, and its contact-only
+    solver keys (:data:`CONTACT_SOLVER_KEYS`) are written only where they differ from their
+    defaults. ``scenario_from_dict(scenario_to_dict(s))`` equals ``s``.
     """
     sim = _plain(s.simulation)
     description = sim.pop("description")
@@ -437,13 +456,21 @@ def scenario_to_dict(s: Scenario) -> dict[str, Any]:
         if b.dim == 2:
             body["initial_angular_velocity"] = b.initial_angular_velocity[0]
         bodies.append(body)
-    return {
+    solver = _plain(s.solver)
+    if not s.contacts:
+        for key in CONTACT_SOLVER_KEYS:
+            if solver[key] == _SOLVER_DEFAULTS[key]:
+                del solver[key]
+    out: dict[str, Any] = {
         "name": s.name,
         "description": description,
         "simulation": sim,
-        "solver": _plain(s.solver),
+        "solver": solver,
         "body": bodies,
     }
+    if s.contacts:
+        out["contact"] = [_plain(c) for c in s.contacts]
+    return out
 
 
 def dump_scenario(s: Scenario, path: str | Path) -> None:
@@ -453,6 +480,7 @@ def dump_scenario(s: Scenario, path: str | Path) -> None:
 
 
 __all__ = [
+    "CONTACT_SOLVER_KEYS",
     "apply_override",
     "apply_overrides",
     "dump_scenario",

@@ -79,6 +79,20 @@ class LinearSolverChoice(StrEnum):
     SUPERLU = "superlu"
 
 
+class ContactMethod(StrEnum):
+    """Contact discretisation."""
+
+    MORTAR = "mortar"
+    NODE_TO_SEGMENT = "node_to_segment"
+
+
+class ImpactTreatment(StrEnum):
+    """How the contact constraint enters the time step."""
+
+    ENERGY_CONSISTENT = "energy_consistent"
+    PLAIN = "plain"
+
+
 #: Node and facet set names that each built-in generator provides (same names for both kinds).
 GENERATOR_SETS: Mapping[MeshGenerator, tuple[str, ...]] = MappingProxyType(
     {
@@ -312,6 +326,9 @@ class SolverSpec:
         increment_tolerance: Relative increment tolerance, 0 < x < 1.
         max_iterations: Newton iterations per step, 1..1000.
         max_step_cuts: Times a step may be halved after a failed solve, 0..20.
+        max_active_set_iterations: Contact active-set updates per step, 1..1000.
+        contact_tolerance: Relative tolerance for gap admissibility in the KKT check of the
+            contact constraints (relative to the model size), 0 < x < 1.
     """
 
     linear_solver: LinearSolverChoice = LinearSolverChoice.AUTO
@@ -319,6 +336,8 @@ class SolverSpec:
     increment_tolerance: float = 1e-10
     max_iterations: int = 30
     max_step_cuts: int = 4
+    max_active_set_iterations: int = 25
+    contact_tolerance: float = 1e-10
 
     def __post_init__(self) -> None:
         _set(
@@ -332,6 +351,16 @@ class SolverSpec:
             self, "max_iterations", check_int(self.max_iterations, "max_iterations", ge=1, le=1000)
         )
         _set(self, "max_step_cuts", check_int(self.max_step_cuts, "max_step_cuts", ge=0, le=20))
+        _set(
+            self,
+            "max_active_set_iterations",
+            check_int(self.max_active_set_iterations, "max_active_set_iterations", ge=1, le=1000),
+        )
+        _set(
+            self,
+            "contact_tolerance",
+            check_float(self.contact_tolerance, "contact_tolerance", gt=0.0, lt=1.0),
+        )
 
 
 # --------------------------------------------------------------------------------------------
@@ -789,6 +818,154 @@ class BodySpec:
 
 
 # --------------------------------------------------------------------------------------------
+# Contact
+# --------------------------------------------------------------------------------------------
+
+
+def _split_surface(text: str) -> tuple[str, str | None]:
+    body, dot, facet_set = text.partition(".")
+    return body, (facet_set if dot else None)
+
+
+def _check_surface(value: object, key: str) -> str:
+    text = check_str(value, key, allow_empty=False)
+    body, facet_set = _split_surface(text)
+    if not _NAME_RE.fullmatch(body) or (
+        facet_set is not None and (not facet_set or facet_set != facet_set.strip())
+    ):
+        raise bad_value(
+            key,
+            "expected a body name or 'body.facet_set' (a body name is letters, digits, '_'"
+            " and '-')",
+            text,
+        )
+    return text
+
+
+@dataclass(frozen=True, slots=True, kw_only=True)
+class ContactSpec:
+    """A ``[[contact]]`` entry: one contact pair between the boundaries of two bodies.
+
+    A surface is given as ``"body"`` (the body's whole boundary) or ``"body.facet_set"`` (one
+    named facet set of the body).
+
+    Attributes:
+        nonmortar: Nonmortar (slave) surface.
+        mortar: Mortar (master) surface, on another body (self-contact is not supported).
+        method: Contact discretisation.
+        impact: Energy-consistent or plain treatment of the contact constraint in time.
+        search_margin: Broad-phase search margin as a multiple of the largest contact facet
+            length, >= 0.
+    """
+
+    nonmortar: str
+    mortar: str
+    method: ContactMethod = ContactMethod.MORTAR
+    impact: ImpactTreatment = ImpactTreatment.ENERGY_CONSISTENT
+    search_margin: float = 1.0
+
+    def __post_init__(self) -> None:
+        _set(self, "nonmortar", _check_surface(self.nonmortar, "nonmortar"))
+        _set(self, "mortar", _check_surface(self.mortar, "mortar"))
+        if self.mortar_body == self.nonmortar_body:
+            raise bad_value(
+                "mortar",
+                f"nonmortar and mortar are both on body {self.nonmortar_body!r};"
+                " self-contact is not supported",
+                self.mortar,
+            )
+        _set(self, "method", check_enum(ContactMethod, self.method, "method"))
+        _set(self, "impact", check_enum(ImpactTreatment, self.impact, "impact"))
+        _set(self, "search_margin", check_float(self.search_margin, "search_margin", ge=0.0))
+
+    @property
+    def nonmortar_body(self) -> str:
+        """Name of the nonmortar body."""
+        return _split_surface(self.nonmortar)[0]
+
+    @property
+    def nonmortar_set(self) -> str | None:
+        """Nonmortar facet set name; ``None`` means the body's whole boundary."""
+        return _split_surface(self.nonmortar)[1]
+
+    @property
+    def mortar_body(self) -> str:
+        """Name of the mortar body."""
+        return _split_surface(self.mortar)[0]
+
+    @property
+    def mortar_set(self) -> str | None:
+        """Mortar facet set name; ``None`` means the body's whole boundary."""
+        return _split_surface(self.mortar)[1]
+
+
+_Surface = tuple[str, str | None]
+
+
+def _surfaces_overlap(a: _Surface, b: _Surface) -> bool:
+    """Whether two surfaces share facets for sure (same body, and a whole boundary or same set)."""
+    return a[0] == b[0] and (a[1] is None or b[1] is None or a[1] == b[1])
+
+
+def _pair_clash(a: ContactSpec, b: ContactSpec, b_key: str) -> str | None:
+    """How pair ``a`` repeats the earlier pair ``b`` (declared at ``b_key``), or ``None``."""
+    a_nm: _Surface = (a.nonmortar_body, a.nonmortar_set)
+    a_m: _Surface = (a.mortar_body, a.mortar_set)
+    b_nm: _Surface = (b.nonmortar_body, b.nonmortar_set)
+    b_m: _Surface = (b.mortar_body, b.mortar_set)
+    earlier = f"{b_key} ({b.nonmortar!r} / {b.mortar!r})"
+    if (a_nm, a_m) == (b_nm, b_m):
+        return f"repeats {earlier}"
+    if (a_nm, a_m) == (b_m, b_nm):
+        return f"repeats {earlier} with nonmortar and mortar swapped"
+    if (_surfaces_overlap(a_nm, b_nm) and _surfaces_overlap(a_m, b_m)) or (
+        _surfaces_overlap(a_nm, b_m) and _surfaces_overlap(a_m, b_nm)
+    ):
+        return f"overlaps {earlier} (a whole boundary includes all of its facet sets)"
+    return None
+
+
+def _check_contacts(
+    value: object, bodies: Mapping[str, BodySpec], dim: int
+) -> tuple[ContactSpec, ...]:
+    """Check the contact pairs of a scenario against its bodies (keys ``contact[i]...``)."""
+    items = _as_list(value)
+    if items is None:
+        raise bad_value("contact", "expected a list of ContactSpec", value)
+    for i, c in enumerate(items):
+        key = f"contact[{i}]"
+        if not isinstance(c, ContactSpec):
+            raise bad_value(key, "expected a ContactSpec", c)
+        if dim != 2:
+            raise ScenarioError(
+                key,
+                "3D contact is not supported yet (2D only for now); the bodies of this"
+                f" scenario are {dim}D",
+            )
+        for which, body_name, set_name in (
+            ("nonmortar", c.nonmortar_body, c.nonmortar_set),
+            ("mortar", c.mortar_body, c.mortar_set),
+        ):
+            skey = f"{key}.{which}"
+            body = bodies.get(body_name)
+            if body is None:
+                match = difflib.get_close_matches(body_name, list(bodies), n=1, cutoff=0.7)
+                hint = f"did you mean {match[0]!r}?" if match else f"known: {', '.join(bodies)}"
+                raise ScenarioError(skey, f"unknown body {body_name!r}; {hint}")
+            if set_name is not None:
+                _check_set_name(set_name, skey, "facet", body.mesh)
+        for j, earlier in enumerate(items[:i]):
+            clash = _pair_clash(c, earlier, f"contact[{j}]")
+            if clash is not None:
+                raise ScenarioError(
+                    key,
+                    f"pair declared twice: {c.nonmortar!r} / {c.mortar!r} {clash};"
+                    " declare each pair once",
+                )
+    return tuple(items)
+
+
+# --------------------------------------------------------------------------------------------
 # Scenario
 # --------------------------------------------------------------------------------------------
 
@@ -801,6 +978,7 @@ class Scenario:
         simulation: Time integration and output.
         solver: Newton iteration and linear solver.
         bodies: One or more bodies of the same dimension, with unique names.
+        contacts: Contact pairs between the bodies (``[[contact]]`` in TOML; 2D only).
         base_dir: Folder the scenario was read from (relative paths were resolved against it);
             not part of equality.
         name: Scenario name (a top-level ``name`` key, else the file's stem).
@@ -809,6 +987,7 @@ class Scenario:
     simulation: SimulationSpec
     solver: SolverSpec = field(default_factory=SolverSpec)
     bodies: tuple[BodySpec, ...]
+    contacts: tuple[ContactSpec, ...] = ()
     base_dir: Path | None = field(default=None, compare=False)
     name: str = ""
 
@@ -841,6 +1020,8 @@ class Scenario:
                     body.mesh.generator.value,
                 )
         _set(self, "bodies", tuple(bodies))
+        by_name = {b.name: b for b in bodies}
+        _set(self, "contacts", _check_contacts(self.contacts, by_name, bodies[0].dim))
         if self.base_dir is not None and not isinstance(self.base_dir, Path):
             _set(self, "base_dir", Path(self.base_dir))
         _set(self, "name", check_str(self.name, "name"))
@@ -865,8 +1046,11 @@ __all__ = [
     "MESH_SPEC_TYPES",
     "BodySpec",
     "BoxMeshSpec",
+    "ContactMethod",
+    "ContactSpec",
     "FileMeshSpec",
     "HollowTorusMeshSpec",
+    "ImpactTreatment",
     "IntegratorKind",
     "LinearSolverChoice",
     "MassKind",
