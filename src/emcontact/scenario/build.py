@@ -164,11 +164,12 @@ def build_model(scenario: Scenario) -> Model:
     dim = scenario.dim
     lumped = scenario.simulation.mass is MassKind.LUMPED
     meshes = [build_mesh(b.mesh, f"body[{i}].mesh") for i, b in enumerate(scenario.bodies)]
-    for i, (b, m) in enumerate(zip(scenario.bodies, meshes, strict=True)):
-        if m.dim != b.dim:
+    for i, (body_spec, mesh) in enumerate(zip(scenario.bodies, meshes, strict=True)):
+        if mesh.dim != body_spec.dim:
             raise ScenarioError(
                 f"body[{i}].mesh.dim",
-                f"the mesh file holds a {m.dim}D mesh ({m.cell_type.value} cells) (got {b.dim})",
+                f"the mesh file holds a {mesh.dim}D mesh ({mesh.cell_type.value} cells) "
+                f"(got {body_spec.dim})",
             )
     n_nodes = sum(m.n_nodes for m in meshes)
     offsets = np.cumsum([0] + [m.n_nodes for m in meshes])
