@@ -54,6 +54,7 @@ from emcontact.assembly.internal_force import (
     scatter_matrix,
     scatter_vector,
 )
+from emcontact.assembly.sparsity import pattern_positions
 from emcontact.assembly.system import InternalForceAssembler
 from emcontact.errors import SolverError
 from emcontact.integrators.base import State
@@ -181,11 +182,11 @@ def measure_assembly(asm: InternalForceAssembler, u_a: np.ndarray, u_b: np.ndarr
     ua = u_a.reshape(-1, model.dim)
     ub = u_b.reshape(-1, model.dim)
 
-    def kernels() -> None:
+    def kernels(tangent: bool = True) -> None:
         for k, b in enumerate(model.bodies):
             element_forces(
                 int(mode), b.material_model, b.lame_lambda, b.shear_modulus, b.cells,
-                b.geometry.dNdX, b.geometry.wdV, ua, ub, True, asm._fe[k], asm._ke[k],
+                b.geometry.dNdX, b.geometry.wdV, ua, ub, tangent, asm._fe[k], asm._ke[k],
                 asm._status[k],
             )  # fmt: skip
 
@@ -200,22 +201,37 @@ def measure_assembly(asm: InternalForceAssembler, u_a: np.ndarray, u_b: np.ndarr
     return {
         "assemble": timed(lambda: asm.assemble(mode, u_a, u_b, True), repeat),
         "kernel": timed(kernels, repeat),
+        "kernel_force": timed(lambda: kernels(False), repeat),
         "scatter": timed(scatters, repeat),
     }
 
 
-def measure_overhead(stepper: Stepper, state: State, d: np.ndarray, dt: float,
-                     repeat: int) -> dict[str, list[float]]:
-    """(b): the stepper's own work in one Newton iteration, the same operations as ``step``."""
-    model = stepper.model
-    co = stepper.scheme.coefficients(state, dt)
-    u_n = state.q - stepper._X
-    f_int, K, _ = stepper.assembler.assemble(stepper.scheme.force_mode, u_n, u_n + d, True)
+def mass_on_pattern(model: Model, asm: InternalForceAssembler) -> np.ndarray:
+    """Values of the mass matrix on the stiffness pattern (what the stepper precomputes)."""
+    m = model.mass.tocoo()
+    pos = pattern_positions(asm.pattern, m.row, m.col)
+    out = np.zeros(asm.pattern.indices.shape[0])
+    np.add.at(out, pos, m.data)
+    return out
+
+
+def measure_overhead(model: Model, asm: InternalForceAssembler, scheme: Any, state: State,
+                     d: np.ndarray, dt: float, repeat: int) -> dict[str, list[float]]:
+    """(b): the stepper's own work in one Newton iteration, re-enacted operation by operation.
+
+    These are the operations of ``Stepper.step`` for a model without constraint or contact
+    rows (the tori have none): mass term, residual, finiteness check, the norms of the
+    stopping rule, the Newton matrix c_M M + w K as a new CSR matrix, the increment update.
+    """
+    co = scheme.coefficients(state, dt)
+    X = model.reference.ravel()
+    u_n = state.q - X
+    f_int, K, _ = asm.assemble(scheme.force_mode, u_n, u_n + d, True)
     assert K is not None
+    K = K.copy()
     f_ext = model.external_force(co.load_time)
-    m = model.n_constraint_rows
-    lam = np.zeros(m)
-    t1 = state.t + dt
+    mass_data = mass_on_pattern(model, asm)
+    abs_mass = abs(model.mass)
     rng = np.random.default_rng(0)
     dq = 1e-6 * rng.standard_normal(model.n_dofs)
     eps100 = 100.0 * np.finfo(np.float64).eps
@@ -223,7 +239,7 @@ def measure_overhead(stepper: Stepper, state: State, d: np.ndarray, dt: float,
     def residual() -> None:
         q1 = state.q + d
         inertia = co.c_mass * (model.mass @ (d - co.d_hat))
-        f_c, phi, _Fs, _Gs, _Ts = stepper._constraint_terms(state.q, q1, lam, t1)
+        f_c = np.zeros(model.n_dofs)  # constraint forces: none in this model
         R = inertia + co.w_new * (f_int - f_ext - f_c)
         if not np.all(np.isfinite(R)):
             raise RuntimeError("non-finite residual")
@@ -234,15 +250,13 @@ def measure_overhead(stepper: Stepper, state: State, d: np.ndarray, dt: float,
             float(np.linalg.norm(f_ext)),
             float(np.linalg.norm(f_c)),
         )
-        phi_norm = float(np.linalg.norm(phi)) if m else 0.0
         noise = eps100 * (
-            co.c_mass * float(np.linalg.norm(stepper._abs_mass @ (np.abs(d) + np.abs(co.d_hat))))
-            + f_ref
+            co.c_mass * float(np.linalg.norm(abs_mass @ (np.abs(d) + np.abs(co.d_hat)))) + f_ref
         )
-        _ = (R_norm, phi_norm, noise)
+        _ = (q1, R_norm, noise)
 
     def matrix() -> None:
-        data = co.w_new * K.data + co.c_mass * stepper._mass_data
+        data = co.w_new * K.data + co.c_mass * mass_data
         Kt = sp.csr_matrix((data, K.indices, K.indptr), shape=K.shape)
         _ = -f_int, Kt
 
@@ -257,14 +271,34 @@ def measure_overhead(stepper: Stepper, state: State, d: np.ndarray, dt: float,
     }
 
 
-def newton_matrix(stepper: Stepper, state: State, d: np.ndarray, dt: float) -> sp.csr_matrix:
-    """The matrix the stepper factorises at the benchmark state (no constraints here)."""
-    co = stepper.scheme.coefficients(state, dt)
-    u_n = state.q - stepper._X
-    _, K, _ = stepper.assembler.assemble(stepper.scheme.force_mode, u_n, u_n + d, True)
+def newton_matrix(model: Model, asm: InternalForceAssembler, scheme: Any, state: State,
+                  d: np.ndarray, dt: float) -> sp.csr_matrix:
+    """The matrix the stepper factorises at the benchmark state (no constraint rows here)."""
+    co = scheme.coefficients(state, dt)
+    u_n = state.q - model.reference.ravel()
+    _, K, _ = asm.assemble(scheme.force_mode, u_n, u_n + d, True)
     assert K is not None
-    data = co.w_new * K.data + co.c_mass * stepper._mass_data
+    data = co.w_new * K.data + co.c_mass * mass_on_pattern(model, asm)
     return sp.csr_matrix((data, K.indices.copy(), K.indptr.copy()), shape=K.shape)
+
+
+class TimedAssembler:
+    """Delegates to an assembler and accumulates the seconds spent in ``assemble``."""
+
+    def __init__(self, inner: InternalForceAssembler) -> None:
+        self.inner = inner
+        self.seconds = 0.0
+        self.calls = 0
+
+    def assemble(self, *args: Any) -> Any:
+        t0 = time.perf_counter()
+        out = self.inner.assemble(*args)
+        self.seconds += time.perf_counter() - t0
+        self.calls += 1
+        return out
+
+    def __getattr__(self, name: str) -> Any:
+        return getattr(self.inner, name)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -277,7 +311,7 @@ def measure_backend(kind: str, model: Model, problem: Any, asm: InternalForceAss
     """Analysis, factorisation, solve and full steps with one backend."""
     solver = make_linear_solver(kind)
     stepper = Stepper(model, problem.scheme, solver, problem.settings.newton, assembler=asm)
-    A = newton_matrix(stepper, state, d, dt)
+    A = newton_matrix(model, asm, problem.scheme, state, d, dt)
     b = np.random.default_rng(1).standard_normal(A.shape[0])
     res: dict[str, Any] = {"name": solver.name}
 
@@ -297,20 +331,32 @@ def measure_backend(kind: str, model: Model, problem: Any, asm: InternalForceAss
     res["solve_check"] = timed(lambda: solver._solution_problem(b, x), max(repeat, 5))
     res["rel_residual"] = float(np.linalg.norm(A @ x - b) / np.linalg.norm(b))
 
-    steps, iters, n_an, n_fa = [], [], [], []
+    # (f): full steps; inside them, the time in assemble, factor and solve is recorded too,
+    # and the stepper's own work is what remains
+    timed_asm = TimedAssembler(asm)
+    stepper.assembler = timed_asm  # type: ignore[assignment]
+    keys = ("step", "iterations", "step_analyses", "step_factors", "in_assemble", "in_factor",
+            "in_solve", "in_rest")  # fmt: skip
+    for k in keys:
+        res[k] = []
+    st = solver.stats
     for _ in range(repeat):
-        s0 = dict(n_analyse=solver.stats.n_analyse, n_factor=solver.stats.n_factor)
+        before = (st.n_analyse, st.n_factor, st.t_analyse, st.t_factor, st.t_solve)
+        timed_asm.seconds = 0.0
         gc.collect()
         t0 = time.perf_counter()
         _new, rep = stepper.step(state, dt)
-        steps.append(time.perf_counter() - t0)
-        iters.append(rep.iterations)
-        n_an.append(solver.stats.n_analyse - s0["n_analyse"])
-        n_fa.append(solver.stats.n_factor - s0["n_factor"])
-    res["step"] = steps
-    res["iterations"] = iters
-    res["step_analyses"] = n_an
-    res["step_factors"] = n_fa
+        t_step = time.perf_counter() - t0
+        t_fac = (st.t_analyse - before[2]) + (st.t_factor - before[3])
+        t_sol = st.t_solve - before[4]
+        res["step"].append(t_step)
+        res["iterations"].append(rep.iterations)
+        res["step_analyses"].append(st.n_analyse - before[0])
+        res["step_factors"].append(st.n_factor - before[1])
+        res["in_assemble"].append(timed_asm.seconds)
+        res["in_factor"].append(t_fac)
+        res["in_solve"].append(t_sol)
+        res["in_rest"].append(t_step - timed_asm.seconds - t_fac - t_sol)
     solver.close()
     return res
 
@@ -330,7 +376,10 @@ def main() -> None:
         "--backends", nargs="+", default=None,
         help="linear solver backends (default: pardiso if available, and superlu)",
     )  # fmt: skip
-    parser.add_argument("--repeat", type=int, default=7, help="repetitions of each measurement")
+    parser.add_argument(
+        "--repeat", type=int, default=9,
+        help="repetitions of each measurement (assembly and overhead: at least 20)",
+    )  # fmt: skip
     parser.add_argument(
         "--slow-repeat", type=int, default=1,
         help=f"repetitions of factorisation/analysis/step for {', '.join(SLOW_BACKENDS)}",
@@ -384,10 +433,8 @@ def main() -> None:
         f"{0.5 * float(model.v0 @ (model.mass @ model.v0)):.4g}"
     )
 
-    ref_stepper = Stepper(model, problem.scheme, make_linear_solver("superlu"),
-                          problem.settings.newton, assembler=asm)  # fmt: skip
-    a = measure_assembly(asm, u_a, u_a + d, max(args.repeat, 10))
-    b = measure_overhead(ref_stepper, state, d, dt, max(args.repeat, 10))
+    a = measure_assembly(asm, u_a, u_a + d, max(args.repeat, 20))
+    b = measure_overhead(model, asm, problem.scheme, state, d, dt, max(args.repeat, 20))
     t_a = med(a["assemble"])
     t_b_res = med(b["residual"])
     t_b_mat = med(b["matrix"]) + med(b["update"])
@@ -398,6 +445,7 @@ def main() -> None:
     rows = [
         ("(a) assembly: residual + tangent", a["assemble"]),
         ("    element kernel (parallel)", a["kernel"]),
+        ("      same kernel, force only", a["kernel_force"]),
         ("    scatter f and K (serial)", a["scatter"]),
         ("(b) stepper overhead", None),
         ("    mass term, residual, norms", b["residual"]),
@@ -445,6 +493,13 @@ def main() -> None:
         t_it = t_a + t_b + med(r["factor"]) + med(r["solve"])
         predicted.append(n * t_it + t_a + t_b_res)
     line("    predicted n (a+b+d+e) + a + b_res", [f"{1e3 * p:.1f}" for p in predicted])
+    line("    inside it: assembly (n+1 calls)", [f"{1e3 * med(r['in_assemble']):.1f}" for r in results])
+    line("    inside it: factor (+ any analysis)", [f"{1e3 * med(r['in_factor']):.1f}" for r in results])
+    line("    inside it: solve", [f"{1e3 * med(r['in_solve']):.1f}" for r in results])
+    line("    inside it: the rest (stepper's own)", [f"{1e3 * med(r['in_rest']):.1f}" for r in results])
+    line("    the rest per iteration",
+         [f"{1e3 * med(r['in_rest']) / max(1, statistics.median(r['iterations'])):.1f}"
+          for r in results])  # fmt: skip
     line("    analyses / factorisations in step",
          [f"{max(r['step_analyses'])} / {statistics.median(r['step_factors']):g}"
           for r in results])  # fmt: skip
@@ -453,6 +508,9 @@ def main() -> None:
     line("solve rel. residual", [f"{r['rel_residual']:.1e}" for r in results])
     line("ratio (a+b) / d  [target <= 30 %]",
          [f"{100 * (t_a + t_b) / med(r['factor']):.1f} %" for r in results])  # fmt: skip
+    t_ab_min = min(a["assemble"]) + sum(min(b[k]) for k in ("residual", "matrix", "update"))
+    line("ratio (a+b) / d from the minima",
+         [f"{100 * t_ab_min / min(r['factor']):.1f} %" for r in results])  # fmt: skip
     line("ratio (a+b+copy) / (d-copy)",
          [f"{100 * (t_a + t_b + med(r['factor_copy'])) / (med(r['factor']) - med(r['factor_copy'])):.1f} %"
           for r in results])  # fmt: skip

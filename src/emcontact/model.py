@@ -10,6 +10,7 @@ import scipy.sparse as sp
 from emcontact._typing import FloatArray, IntArray
 from emcontact.assembly.loads import DeadLoad
 from emcontact.constraints.base import Constraint
+from emcontact.constraints.unilateral import UnilateralConstraint
 from emcontact.elements.geometry import CellGeometry
 from emcontact.mesh.mesh import Mesh
 
@@ -51,6 +52,19 @@ class BodyModel:
 
 
 @dataclass(frozen=True)
+class ContactBlock:
+    """One declared contact pair.
+
+    Attributes:
+        constraint: Its unilateral constraint block (holds the per-step pair definition).
+        energy_consistent: Restore the impact energy loss by a velocity update.
+    """
+
+    constraint: UnilateralConstraint
+    energy_consistent: bool = True
+
+
+@dataclass(frozen=True)
 class Model:
     """Everything the time stepper needs, as arrays.
 
@@ -63,6 +77,7 @@ class Model:
         loads: Dead loads.
         q0: Initial positions (flattened). *Shape:* ``(n_dofs,)``.
         v0: Initial velocities (flattened). *Shape:* ``(n_dofs,)``.
+        contacts: Contact pairs (unilateral constraints).
     """
 
     dim: int
@@ -73,6 +88,7 @@ class Model:
     loads: tuple[DeadLoad, ...]
     q0: FloatArray
     v0: FloatArray
+    contacts: tuple[ContactBlock, ...] = ()
 
     @property
     def n_nodes(self) -> int:
@@ -89,6 +105,11 @@ class Model:
         """Total number of bilateral constraint rows."""
         return sum(c.n_rows for c in self.constraints)
 
+    @property
+    def n_contact_rows(self) -> int:
+        """Total number of contact rows (active or not)."""
+        return sum(c.constraint.n_rows for c in self.contacts)
+
     def external_force(self, t: float) -> FloatArray:
         """Sum of the dead loads at time t. *Shape:* ``(n_dofs,)``."""
         f = np.zeros(self.n_dofs)
@@ -101,4 +122,4 @@ class Model:
         return float(np.linalg.norm(self.reference.max(axis=0) - self.reference.min(axis=0)))
 
 
-__all__ = ["BodyModel", "Model"]
+__all__ = ["BodyModel", "ContactBlock", "Model"]

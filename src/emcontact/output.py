@@ -18,6 +18,34 @@ from emcontact.plotting.history import plot_energies, plot_momenta, plot_newton
 
 _MESHIO_CELL = {"quad4": "quad", "hex8": "hexahedron"}
 
+CONTACT_COLUMNS = (
+    "active_contacts",
+    "active_set_iterations",
+    "min_gap",
+    "impact_energy_loss",
+    "impact_energy_restored",
+)
+"""History columns added when the model has contact pairs."""
+
+
+def contact_fields(model: Model, state: State) -> dict[str, FloatArray]:
+    """Nodal contact pressure and gap on the contact surfaces (0 and NaN elsewhere)."""
+    pressure = np.zeros(model.n_nodes)
+    gap = np.full(model.n_nodes, np.nan)
+    active = np.zeros(model.n_nodes)
+    lam = state.contact_lam
+    offset = 0
+    for blk in model.contacts:
+        c = blk.constraint
+        sl = slice(offset, offset + c.n_rows)
+        offset += c.n_rows
+        gap[c.row_nodes] = c.gaps(state.q)
+        if lam is not None:
+            pressure[c.row_nodes] = c.pressures(state.q, lam[sl])
+        if state.contact_active is not None:
+            active[c.row_nodes] = state.contact_active[sl]
+    return {"contact_pressure": pressure, "contact_gap": gap, "contact_active": active}
+
 
 class RunOutput:
     """Writes the outputs of one run into a folder (created if missing).
@@ -42,7 +70,10 @@ class RunOutput:
     ) -> None:
         """Open the history and write the initial row and fields."""
         self.directory.mkdir(parents=True, exist_ok=True)
-        self._history = HistoryWriter(self.directory / "history.csv", history_columns(model.dim))
+        extra = tuple(CONTACT_COLUMNS) if model.contacts else ()
+        self._history = HistoryWriter(
+            self.directory / "history.csv", history_columns(model.dim, extra)
+        )
         self._history.write(row)
         self._vtk = VtkSeriesWriter(self.directory, "fields")
         self.write_fields(model, state)
@@ -70,6 +101,7 @@ class RunOutput:
         dim = model.dim
         u = (state.q - model.reference.ravel()).reshape(-1, dim)
         v = state.v.reshape(-1, dim)
+        extra_points = contact_fields(model, state) if model.contacts else {}
         blocks = []
         sig, vm, body_id = [], [], []
         for k, b in enumerate(model.bodies):
@@ -82,7 +114,7 @@ class RunOutput:
             state.t,
             model.reference,
             blocks,
-            point_data={"displacement": u, "velocity": v},
+            point_data={"displacement": u, "velocity": v, **extra_points},
             cell_data={"cauchy_stress": sig, "von_mises": vm, "body": body_id},
         )
 
@@ -107,4 +139,4 @@ class RunOutput:
         (self.directory / "status.txt").write_text(status, encoding="utf-8")
 
 
-__all__ = ["RunOutput"]
+__all__ = ["CONTACT_COLUMNS", "RunOutput", "contact_fields"]

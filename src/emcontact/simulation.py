@@ -39,6 +39,8 @@ class RunSettings:
         output_every: Steps between field outputs (0: none).
         newton: Newton stopping rule and step-cut bound.
         linear_solver: Linear solver backend name (``auto``, ``pardiso``, ``superlu``).
+        contact_tolerance: Relative gap tolerance of the KKT check (times the model size).
+        max_active_set_iterations: Newton solves allowed to settle the active set per step.
     """
 
     time_step: float
@@ -46,6 +48,8 @@ class RunSettings:
     output_every: int = 10
     newton: NewtonOptions = field(default_factory=NewtonOptions)
     linear_solver: str = "auto"
+    contact_tolerance: float = 1e-10
+    max_active_set_iterations: int = 25
 
 
 @dataclass(frozen=True)
@@ -120,6 +124,7 @@ def _row(
     work: float,
     rep: StepReport | None,
     cuts: int,
+    initial_gap: float = float("nan"),
 ) -> dict[str, float]:
     row: dict[str, float] = {
         "step": state.step,
@@ -140,6 +145,12 @@ def _row(
     row["newton_iterations"] = rep.iterations if rep else 0
     row["residual_norm"] = rep.residual_norm if rep else 0.0
     row["step_cuts"] = cuts
+    if model.contacts:
+        row["active_contacts"] = rep.active_contacts if rep else 0
+        row["active_set_iterations"] = rep.active_set_iterations if rep else 0
+        row["min_gap"] = rep.min_gap if rep else initial_gap
+        row["impact_energy_loss"] = rep.impact_energy_loss if rep else 0.0
+        row["impact_energy_restored"] = rep.impact_energy_restored if rep else 0.0
     return row
 
 
@@ -185,12 +196,22 @@ def run(
     solver = make_linear_solver(
         settings.linear_solver, size_hint=model.n_dofs + model.n_constraint_rows
     )
-    stepper = Stepper(model, scheme, solver, settings.newton)
+    stepper = Stepper(
+        model, scheme, solver, settings.newton,
+        contact_tolerance=settings.contact_tolerance,
+        max_active_set_iterations=settings.max_active_set_iterations,
+    )  # fmt: skip
     asm = stepper.assembler
     state = initial_state(model, scheme, stepper)
     c0 = conserved_quantities(model, asm, state)
     work = 0.0
-    rows = [_row(model, state, c0, 0.0, 0.0, None, 0)]
+    gap0 = float("nan")
+    if model.contacts:
+        for blk in model.contacts:
+            blk.constraint.begin_step(state.q, state.q)
+        g = stepper.contact_gaps(state.q)
+        gap0 = float(np.nanmin(g)) if np.any(np.isfinite(g)) else float("nan")
+    rows = [_row(model, state, c0, 0.0, 0.0, None, 0, gap0)]
     if output is not None:
         output.start(model, asm, state, rows[0])
     e0 = abs(c0.total_energy) or 1.0

@@ -41,11 +41,11 @@ class Constraint(Protocol):
         """Whether Phi depends on t explicitly (prescribed motion does work)."""
         ...
 
-    def values(self, q: FloatArray, t: float) -> FloatArray:
+    def values(self, q: FloatArray, t: float = 0.0) -> FloatArray:
         """Phi(q, t). *Shape:* ``(n_rows,)``."""
         ...
 
-    def jacobian(self, q: FloatArray, t: float) -> sp.csr_matrix:
+    def jacobian(self, q: FloatArray, t: float = 0.0) -> sp.csr_matrix:
         """G(q) = dPhi/dq. *Shape:* ``(n_rows, n_dofs)``."""
         ...
 

@@ -62,11 +62,11 @@ class NodalConstraint:
         s = np.array([ramp_factor(t, float(r)) for r in self.ramp_time]) if self.n_rows else 0.0
         return self.reference + s * self.displacement
 
-    def values(self, q: FloatArray, t: float) -> FloatArray:
+    def values(self, q: FloatArray, t: float = 0.0) -> FloatArray:
         """Phi(q, t) = q[dofs] - target(t)."""
         return q[self.dofs] - self.target(t)
 
-    def jacobian(self, q: FloatArray, t: float) -> sp.csr_matrix:
+    def jacobian(self, q: FloatArray, t: float = 0.0) -> sp.csr_matrix:
         """Constant selection matrix."""
         return self._G
 

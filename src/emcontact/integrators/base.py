@@ -20,7 +20,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Protocol
 
-from emcontact._typing import FloatArray
+from emcontact._typing import BoolArray, FloatArray
 from emcontact.assembly.internal_force import ForceMode
 
 
@@ -37,6 +37,9 @@ class State:
             *Shape:* ``(n_rows,)``.
         a: Accelerations (Newmark family only). *Shape:* ``(n_dofs,)``.
         r: The scheme's carried force term at t_n (HHT-alpha: f_int - f_ext - F^T lambda).
+        contact_lam: Multipliers of all contact rows (zero where inactive).
+            *Shape:* ``(n_contact_rows,)``.
+        contact_active: Active set at t_n. *Shape:* ``(n_contact_rows,)``.
     """
 
     step: int
@@ -46,6 +49,8 @@ class State:
     lam: FloatArray
     a: FloatArray | None = None
     r: FloatArray | None = None
+    contact_lam: FloatArray | None = None
+    contact_active: BoolArray | None = None
 
 
 @dataclass(frozen=True)

@@ -1,18 +1,29 @@
-"""One time step of any scheme: Newton on the (non-symmetric) saddle-point system.
+"""One time step of any scheme: Newton on the (non-symmetric) saddle-point system, inside an
+active-set loop for the contact rows.
 
-Unknowns x = (q_{n+1}, mu) with the multipliers scaled as lambda = s mu, s = mean |diag K|, so
-that the constraint rows s Phi and the force columns -w s F^T have the size of the stiffness:
+The Newton unknowns are the increment d = q_{n+1} - q_n and the scaled multipliers
+mu = lambda / s, s = mean |diag K|, so that the constraint rows s Phi and the force columns
+-w s F^T have the size of the stiffness:
 
-    [ c_M M + w (K_int - d(F^T lambda)/dq)   -w s F^T ] [dq ]     [ R   ]
+    [ c_M M + w (K_int - d(F^T lambda)/dq)   -w s F^T ] [dd ]     [ R   ]
     [ s G(q_{n+1})                              0     ] [dmu] = - [ s Phi ].
+
+The rows are the bilateral constraints plus the *active* contact rows. Around Newton sits a
+primal-dual active-set loop: after each converged solve, inactive rows that penetrate
+(Phi_A < -tol_A) are added and active rows in tension (lambda_A < 0) are dropped, until the
+set no longer changes. A step is accepted only then, i.e. when the KKT conditions hold at
+t_{n+1}: Phi_A = 0 and lambda_A >= 0 on the active rows, Phi_A >= -tol_A elsewhere.
 """
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 import scipy.sparse as sp
+import scipy.sparse.linalg as spla
 
-from emcontact._typing import FloatArray
+from emcontact._typing import BoolArray, FloatArray
 from emcontact.assembly.internal_force import ForceMode
 from emcontact.assembly.sparsity import pattern_positions
 from emcontact.assembly.system import InternalForceAssembler
@@ -25,6 +36,18 @@ from emcontact.solvers.newton import NewtonOptions, StepFailedError, StepReport
 _ROUNDING = 100.0 * np.finfo(np.float64).eps
 
 
+@dataclass
+class _Solution:
+    d: FloatArray
+    lam: FloatArray  # bilateral rows
+    lam_c: FloatArray  # all contact rows (zero where inactive)
+    iterations: int
+    residual_norm: float
+    residual_reference: float
+    constraint_norm: float
+    work: float
+
+
 class Stepper:
     """Advances a :class:`State` by one step of a :class:`Scheme`."""
 
@@ -35,46 +58,97 @@ class Stepper:
         linear_solver: SparseDirectSolver,
         options: NewtonOptions,
         assembler: InternalForceAssembler | None = None,
+        contact_tolerance: float = 1e-10,
+        max_active_set_iterations: int = 25,
     ) -> None:
         """Prepare buffers: mass values on the stiffness pattern, scales."""
         self.model = model
         self.scheme = scheme
         self.solver = linear_solver
         self.options = options
+        self.contact_tolerance = contact_tolerance
+        self.max_active_set_iterations = max_active_set_iterations
         self.assembler = assembler or InternalForceAssembler(model)
         m = model.mass.tocoo()
         pos = pattern_positions(self.assembler.pattern, m.row, m.col)
         self._mass_data = np.zeros(self.assembler.pattern.indices.shape[0])
         np.add.at(self._mass_data, pos, m.data)
         self._abs_mass = abs(model.mass)
+        self._mass_lu: spla.SuperLU | None = None
         self._X = model.reference.ravel()
         self._L = max(model.length_scale(), 1e-300)
         self._row_offsets = np.cumsum([0] + [c.n_rows for c in model.constraints])
+        self._contact_offsets = np.cumsum([0] + [c.constraint.n_rows for c in model.contacts])
+
+    # -- contact helpers --------------------------------------------------------------------
+    def _contact_slices(self) -> list[slice]:
+        o = self._contact_offsets
+        return [slice(int(o[k]), int(o[k + 1])) for k in range(len(self.model.contacts))]
+
+    def _contact_eval(self, q: FloatArray) -> tuple[FloatArray, FloatArray, BoolArray]:
+        """Phi, tolerance and evaluability of all contact rows at q."""
+        n = self.model.n_contact_rows
+        phi, tol, ev = np.zeros(n), np.zeros(n), np.zeros(n, dtype=bool)
+        for sl, c in zip(self._contact_slices(), self.model.contacts, strict=True):
+            phi[sl] = c.constraint.values(q)
+            tol[sl] = c.constraint.tolerance(q, self.contact_tolerance)
+            ev[sl] = c.constraint.evaluable(q)
+        return phi, tol, ev
+
+    def contact_gaps(self, q: FloatArray) -> FloatArray:
+        """Physical gaps of all contact rows (NaN where not evaluable)."""
+        out = [c.constraint.gaps(q) for c in self.model.contacts]
+        return np.concatenate(out) if out else np.zeros(0)
+
+    def contact_pressures(self, q: FloatArray, lam_c: FloatArray) -> FloatArray:
+        """Contact pressures of all contact rows."""
+        out = [
+            c.constraint.pressures(q, lam_c[sl])
+            for sl, c in zip(self._contact_slices(), self.model.contacts, strict=True)
+        ]
+        return np.concatenate(out) if out else np.zeros(0)
 
     # -- pieces ---------------------------------------------------------------------------
     def _constraint_terms(
-        self, q_n: FloatArray, q1: FloatArray, lam: FloatArray, t1: float
-    ) -> tuple[
-        FloatArray, FloatArray, list[sp.csr_matrix], list[sp.csr_matrix], list[sp.csr_matrix]
-    ]:
+        self, q_n: FloatArray, q1: FloatArray, lam: FloatArray, lam_c: FloatArray,
+        active: BoolArray, t1: float,
+    ) -> tuple[FloatArray, FloatArray, FloatArray, list[sp.csr_matrix], list[sp.csr_matrix],
+               list[sp.csr_matrix]]:  # fmt: skip
+        """Forces F^T lambda (bilateral, contact), Phi of the enforced rows, F, G, tangents."""
         mode = self.scheme.force_mode
-        f_c = np.zeros(self.model.n_dofs)
+        f_b = np.zeros(self.model.n_dofs)
+        f_k = np.zeros(self.model.n_dofs)
         phis, Fs, Gs, Ts = [], [], [], []
         for k, c in enumerate(self.model.constraints):
             lk = lam[self._row_offsets[k] : self._row_offsets[k + 1]]
             F = c.force_matrix(q_n, q1, mode)
-            f_c += F.T @ lk
+            f_b += F.T @ lk
             phis.append(c.values(q1, t1))
             Fs.append(F)
             Gs.append(c.jacobian(q1, t1))
             T = c.force_tangent(q_n, q1, lk, mode)
             if T is not None:
                 Ts.append(T)
+        for sl, blk in zip(self._contact_slices(), self.model.contacts, strict=True):
+            act = active[sl]
+            if not act.any():
+                continue
+            c = blk.constraint
+            lk = lam_c[sl]
+            F = c.force_matrix(q_n, q1, mode)
+            f_k += F.T @ lk
+            phis.append(c.values(q1)[act])
+            Fs.append(F[act])
+            Gs.append(c.jacobian(q1)[act])
+            T = c.force_tangent(q_n, q1, lk, mode)
+            if T is not None:
+                Ts.append(T)
         phi = np.concatenate(phis) if phis else np.zeros(0)
-        return f_c, phi, Fs, Gs, Ts
+        return f_b, f_k, phi, Fs, Gs, Ts
 
-    def force_term(self, state: State, q1: FloatArray, lam: FloatArray, t: float) -> FloatArray:
-        """R = f_int(q) - f_ext(t) - G(q)^T lambda at one configuration (HHT bookkeeping)."""
+    def force_term(self, state: State, q1: FloatArray, lam: FloatArray, t: float,
+                   lam_c: FloatArray | None = None) -> FloatArray:  # fmt: skip
+        """r = f_int(q) - f_ext(t) - G(q)^T lambda at one configuration (HHT bookkeeping)."""
         u = q1 - self._X
         f, _, bad = self.assembler.assemble(ForceMode.ENDPOINT, u, u, False)
         if bad is not None:
@@ -83,23 +157,27 @@ class Stepper:
         for k, c in enumerate(self.model.constraints):
             lk = lam[self._row_offsets[k] : self._row_offsets[k + 1]]
             f_c += c.jacobian(q1, t).T @ lk
+        if lam_c is not None:
+            for sl, blk in zip(self._contact_slices(), self.model.contacts, strict=True):
+                if np.any(lam_c[sl]):
+                    f_c += blk.constraint.jacobian(q1).T @ lam_c[sl]
         return f - self.model.external_force(t) - f_c
 
-    # -- the step -------------------------------------------------------------------------
-    def step(self, state: State, dt: float) -> tuple[State, StepReport]:
-        """Solve one step. Raises :class:`StepFailedError` if Newton does not converge."""
+    def _newton(
+        self, state: State, co: StepCoefficients, dt: float, d: FloatArray, lam: FloatArray,
+        lam_c: FloatArray, active: BoolArray,
+    ) -> _Solution:  # fmt: skip
+        """Newton with a fixed active set."""
         sch = self.scheme
-        co: StepCoefficients = sch.coefficients(state, dt)
         t1 = state.t + dt
-        m = self.model.n_constraint_rows
-        d = sch.predictor(state, dt)
-        lam = state.lam.copy() if state.lam.shape[0] == m else np.zeros(m)
+        n = self.model.n_dofs
+        m_b = self.model.n_constraint_rows
         u_n = state.q - self._X
         f_ext = self.model.external_force(co.load_time)
         r_old = state.r if (co.w_old != 0.0 and state.r is not None) else None
         opts = self.options
+        lam_c = np.where(active, lam_c, 0.0)
         dq_norm = np.inf
-        scale = 1.0
         it = 0
         while True:
             q1 = state.q + d
@@ -107,8 +185,8 @@ class Stepper:
             if bad is not None:
                 raise StepFailedError(f"inverted element in body {bad.body!r}, cell {bad.cell}")
             inertia = co.c_mass * (self.model.mass @ (d - co.d_hat)) if co.c_mass else 0.0
-            f_c, phi, Fs, Gs, Ts = self._constraint_terms(state.q, q1, lam, t1)
-            R = inertia + co.w_new * (f_int - f_ext - f_c)
+            f_b, f_k, phi, Fs, Gs, Ts = self._constraint_terms(state.q, q1, lam, lam_c, active, t1)
+            R = inertia + co.w_new * (f_int - f_ext - f_b - f_k)
             if r_old is not None:
                 R = R + co.w_old * r_old
             if not np.all(np.isfinite(R)):
@@ -118,13 +196,14 @@ class Stepper:
                 float(np.linalg.norm(inertia)) if co.c_mass else 0.0,
                 float(np.linalg.norm(f_int)),
                 float(np.linalg.norm(f_ext)),
-                float(np.linalg.norm(f_c)),
+                float(np.linalg.norm(f_b + f_k)),
             )
+            m = phi.shape[0]
             phi_norm = float(np.linalg.norm(phi)) if m else 0.0
             # R cannot be resolved below the rounding error of its own evaluation: with
             # c_M ~ 1/dt^2 the inertia term is a difference of terms of size c_M |M| |d|
             noise = _ROUNDING * (
-                (co.c_mass * float(np.linalg.norm(self._abs_mass @ (np.abs(d) + np.abs(co.d_hat)))))
+                co.c_mass * float(np.linalg.norm(self._abs_mass @ (np.abs(d) + np.abs(co.d_hat))))
                 + f_ref
             )
             res_ok = R_norm <= max(opts.residual_tolerance * f_ref, noise)
@@ -142,6 +221,7 @@ class Stepper:
             Kt = sp.csr_matrix((data, K.indices, K.indptr), shape=K.shape)
             for T in Ts:
                 Kt = Kt - co.w_new * T
+            scale = 1.0
             if m:
                 scale = float(np.mean(np.abs(Kt.diagonal()))) or 1.0
                 F = sp.vstack(Fs, format="csr")
@@ -156,18 +236,121 @@ class Stepper:
                 dx = self.solver.solve(rhs)
             except SolverError as exc:
                 raise StepFailedError(str(exc)) from exc
-            dq = dx[: self.model.n_dofs]
+            dq = dx[:n]
             d = d + dq
-            if m:
-                lam = lam + scale * dx[self.model.n_dofs :]
+            if m_b:
+                lam = lam + scale * dx[n : n + m_b]
+            if m > m_b:
+                lam_c = lam_c.copy()
+                lam_c[active] += scale * dx[n + m_b :]
             dq_norm = float(np.linalg.norm(dq))
             it += 1
-        work = float((f_ext + f_c) @ d)
+        work = float((f_ext + f_b) @ d)
+        return _Solution(d, lam, lam_c, it, R_norm, f_ref, phi_norm, work)
+
+    # -- impact ---------------------------------------------------------------------------
+    def _restore_impact_energy(
+        self, q1: FloatArray, v1: FloatArray, lam_c: FloatArray, phi_n: FloatArray,
+        active: BoolArray,
+    ) -> tuple[FloatArray, float]:  # fmt: skip
+        """Velocity update v += alpha M^-1 w with w = sum_{A new} lambda_A grad Phi_A(q_{n+1}).
+
+        alpha >= 0 closes the energy balance: 1/2 (v + alpha u)^T M (v + alpha u) =
+        1/2 v^T M v + loss, u = M^-1 w. w has no net force and no torque about q_{n+1}
+        (invariance of Phi), so both momenta are unchanged; positions are not touched, so the
+        gaps at t_{n+1} stay closed.
+        """
+        restored = 0.0
+        for sl, blk in zip(self._contact_slices(), self.model.contacts, strict=True):
+            if not blk.energy_consistent:
+                continue
+            act = active[sl]
+            loss = float(lam_c[sl][act] @ phi_n[sl][act])
+            new = act & (phi_n[sl] > 0.0) & (lam_c[sl] > 0.0)
+            if loss <= 0.0 or not new.any():
+                continue
+            w = blk.constraint.jacobian(q1)[new].T @ lam_c[sl][new]
+            if self._mass_lu is None:
+                self._mass_lu = spla.splu(self.model.mass.tocsc())
+            u = self._mass_lu.solve(w)
+            a = float(u @ (self.model.mass @ u))
+            b = float(v1 @ w)
+            if a <= 0.0:
+                continue
+            alpha = (-b + np.sqrt(b * b + 2.0 * a * loss)) / a
+            v1 = v1 + alpha * u
+            restored += loss
+        return v1, restored
+
+    # -- the step -------------------------------------------------------------------------
+    def step(self, state: State, dt: float) -> tuple[State, StepReport]:
+        """Solve one step. Raises :class:`StepFailedError` if it does not converge."""
+        sch = self.scheme
+        co = sch.coefficients(state, dt)
+        m_b = self.model.n_constraint_rows
+        n_c = self.model.n_contact_rows
+        d = sch.predictor(state, dt)
+        lam = state.lam.copy() if state.lam.shape[0] == m_b else np.zeros(m_b)
+        lam_c = state.contact_lam.copy() if state.contact_lam is not None else np.zeros(n_c)
+        active = (
+            state.contact_active.copy()
+            if state.contact_active is not None
+            else np.zeros(n_c, dtype=bool)
+        )
+        for blk in self.model.contacts:
+            blk.constraint.begin_step(state.q, state.q + d)
+        if n_c:
+            phi_p, tol_p, ev_p = self._contact_eval(state.q + d)
+            active = (active | (phi_p < -tol_p)) & ev_p
+        sol = None
+        as_it = 0
+        while True:
+            as_it += 1
+            if as_it > self.max_active_set_iterations:
+                raise StepFailedError(
+                    f"active set did not settle in {self.max_active_set_iterations} solves"
+                )
+            sol = self._newton(state, co, dt, d, lam, lam_c, active)
+            d, lam, lam_c = sol.d, sol.lam, sol.lam_c
+            if not n_c:
+                break
+            q1 = state.q + d
+            if not all(blk.constraint.covers(q1) for blk in self.model.contacts):
+                for blk in self.model.contacts:
+                    blk.constraint.begin_step(state.q, q1)
+                _, _, ev = self._contact_eval(q1)
+                active &= ev
+                continue
+            phi1, tol1, ev1 = self._contact_eval(q1)
+            lam_tol = 1e-10 * max(float(np.abs(lam_c).max(initial=0.0)), 1e-300)
+            add = ~active & ev1 & (phi1 < -tol1)
+            drop = active & (lam_c < -lam_tol)
+            if not add.any() and not drop.any():
+                break
+            active = (active | add) & ~drop
+            lam_c = np.where(active, lam_c, 0.0)
+        q1 = state.q + d
         r1 = np.zeros(0)
         if sch.needs_acceleration and co.w_old != 0.0:
-            r1 = self.force_term(state, q1, lam, t1)
+            r1 = self.force_term(state, q1, lam, state.t + dt, lam_c)
         new = sch.finish(state, d, lam, dt, r1)
-        return new, StepReport(it, R_norm, f_ref, phi_norm, work)
+        loss = restored = 0.0
+        min_gap = float("nan")
+        if n_c:
+            lam_c = np.where(active, lam_c, 0.0)
+            phi_n = np.concatenate([blk.constraint.values(state.q) for blk in self.model.contacts])
+            loss = float(lam_c[active] @ phi_n[active])
+            v1 = new.v
+            if sch.force_mode is not ForceMode.ENDPOINT and sch.is_dynamic:
+                v1, restored = self._restore_impact_energy(q1, v1, lam_c, phi_n, active)
+            gaps = self.contact_gaps(q1)
+            min_gap = float(np.nanmin(gaps)) if np.any(np.isfinite(gaps)) else float("nan")
+            new = State(new.step, new.t, new.q, v1, new.lam, new.a, new.r, lam_c, active)
+        report = StepReport(
+            sol.iterations, sol.residual_norm, sol.residual_reference, sol.constraint_norm,
+            sol.work, int(active.sum()), as_it, min_gap, loss, restored,
+        )  # fmt: skip
+        return new, report
 
 
 __all__ = ["Stepper"]

@@ -13,7 +13,7 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.sparse as sp
 
-from emcontact._typing import FloatArray
+from emcontact._typing import FloatArray, IntArray
 from emcontact.assembly.loads import DeadLoad, facet_load_vector
 from emcontact.assembly.mass import dof_mass_matrix, node_mass_matrix
 from emcontact.assembly.sparsity import cell_dof_table
@@ -29,12 +29,18 @@ from emcontact.materials.base import MODEL_NEO_HOOKE, MODEL_SVK, lame_parameters
 from emcontact.mesh import generate
 from emcontact.mesh.io import read_mesh
 from emcontact.mesh.mesh import Mesh
-from emcontact.model import BodyModel, Model
+from emcontact.contact.mortar_contact_2d import MortarContact2D
+from emcontact.contact.nts_contact_2d import NodeToSegmentContact2D
+from emcontact.mesh.topology import boundary_facets
+from emcontact.model import BodyModel, ContactBlock, Model
 from emcontact.scenario.schema import (
     BodySpec,
     BoxMeshSpec,
+    ContactMethod,
+    ContactSpec,
     FileMeshSpec,
     HollowTorusMeshSpec,
+    ImpactTreatment,
     IntegratorKind,
     MassKind,
     MaterialModel,
@@ -154,6 +160,40 @@ def _nodal_constraints(
     ]
 
 
+def _surface(body: BodyModel, set_name: str | None, key: str) -> IntArray:
+    """Outward facets of a contact surface in global node ids."""
+    if set_name is None:
+        facets = boundary_facets(body.mesh.cells, body.mesh.cell_type)
+    else:
+        _check_set(body.mesh, set_name, key, facets=True)
+        facets = np.asarray(body.mesh.facet_sets[set_name])
+    return np.ascontiguousarray(facets + body.node_offset, dtype=np.int64)
+
+
+def _contact_blocks(
+    specs: tuple[ContactSpec, ...], bodies: dict[str, BodyModel], X: FloatArray, L: float
+) -> tuple[ContactBlock, ...]:
+    """Unilateral constraint blocks of the declared contact pairs (2D)."""
+    out = []
+    for i, c in enumerate(specs):
+        nm = bodies[c.nonmortar_body]
+        mo = bodies[c.mortar_body]
+        s = _surface(nm, c.nonmortar_set, f"contact[{i}].nonmortar")
+        m = _surface(mo, c.mortar_set, f"contact[{i}].mortar")
+        label = f"{c.nonmortar} -> {c.mortar}"
+        if c.method is ContactMethod.MORTAR:
+            lengths = np.linalg.norm(X[s[:, 1]] - X[s[:, 0]], axis=1)
+            lengths_m = np.linalg.norm(X[m[:, 1]] - X[m[:, 0]], axis=1)
+            margin = c.search_margin * float(max(lengths.max(), lengths_m.max()))
+            con: MortarContact2D | NodeToSegmentContact2D = MortarContact2D(
+                label, s, m, X.size, margin, L, nm.thickness
+            )
+        else:
+            con = NodeToSegmentContact2D(label, s, m, X.size, L, nm.thickness, X)
+        out.append(ContactBlock(con, c.impact is ImpactTreatment.ENERGY_CONSISTENT))
+    return tuple(out)
+
+
 def build_model(scenario: Scenario) -> Model:
     """Assemble the :class:`Model` of a validated scenario.
 
@@ -214,6 +254,8 @@ def build_model(scenario: Scenario) -> Model:
             f[sl] = f_local
             loads.append(DeadLoad(f.ravel(), tr.ramp_time, f"{spec.name}.{tr.facet_set}"))
     constraints = _nodal_constraints(bodies, dim, X)
+    L = float(np.linalg.norm(X.max(axis=0) - X.min(axis=0)))
+    contacts = _contact_blocks(scenario.contacts, {b.name: b for _, b in bodies}, X, L)
     return Model(
         dim=dim,
         bodies=tuple(b for _, b in bodies),
@@ -223,6 +265,7 @@ def build_model(scenario: Scenario) -> Model:
         loads=tuple(loads),
         q0=X.ravel().copy(),
         v0=v0.ravel(),
+        contacts=contacts,
     )
 
 
@@ -237,6 +280,8 @@ def run_settings(scenario: Scenario) -> RunSettings:
             sol.residual_tolerance, sol.increment_tolerance, sol.max_iterations, sol.max_step_cuts
         ),
         linear_solver=sol.linear_solver.value,
+        contact_tolerance=sol.contact_tolerance,
+        max_active_set_iterations=sol.max_active_set_iterations,
     )
 
 

@@ -38,7 +38,14 @@ class StepReport:
         residual_norm: ||R|| at the accepted iterate (force units).
         residual_reference: F_ref used in the stopping rule.
         constraint_norm: ||Phi|| at the accepted iterate.
-        work: Work of loads and constraint forces over the step, (f_ext + F^T lambda) . dq.
+        work: Work of loads and constraint forces over the step, (f_ext + F^T lambda) . dq
+            (contact forces excluded: their work is the impact loss).
+        active_contacts: Active contact rows at t_{n+1}.
+        active_set_iterations: Newton solves needed to settle the active set.
+        min_gap: Smallest physical gap over the contact rows at t_{n+1} (NaN without contact).
+        impact_energy_loss: sum_A lambda_A Phi_A(q_n) over the active rows: the energy the
+            plain step loses (before any energy-consistent correction).
+        impact_energy_restored: Kinetic energy given back by the energy-consistent update.
     """
 
     iterations: int
@@ -46,6 +53,11 @@ class StepReport:
     residual_reference: float
     constraint_norm: float
     work: float
+    active_contacts: int = 0
+    active_set_iterations: int = 0
+    min_gap: float = float("nan")
+    impact_energy_loss: float = 0.0
+    impact_energy_restored: float = 0.0
 
 
 class StepFailedError(Exception):

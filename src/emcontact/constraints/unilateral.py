@@ -1,0 +1,50 @@
+"""Unilateral constraints Phi_A(q) >= 0 (contact), decided row by row by an active set.
+
+A unilateral block extends :class:`~emcontact.constraints.base.Constraint` with what the active
+set needs. Its constraint *function* is fixed for a whole step by :meth:`begin_step` (candidate
+segment pairs, or the master segment of each slave node), so that Phi is the same function at
+t_n and at t_{n+1}: that is what makes its discrete gradient directional.
+"""
+
+from __future__ import annotations
+
+from typing import Protocol
+
+from emcontact._typing import BoolArray, FloatArray, IntArray
+from emcontact.constraints.base import Constraint
+
+
+class UnilateralConstraint(Constraint, Protocol):
+    """A block of contact constraints, one row per nonmortar (slave) node."""
+
+    @property
+    def row_nodes(self) -> IntArray:
+        """Global node of each row. *Shape:* ``(n_rows,)``."""
+        ...
+
+    def begin_step(self, q_n: FloatArray, q_guess: FloatArray) -> None:
+        """Fix the constraint function for the step t_n -> t_{n+1}."""
+        ...
+
+    def covers(self, q_1: FloatArray) -> bool:
+        """Whether the step's constraint function still describes the contact at q_1."""
+        ...
+
+    def evaluable(self, q: FloatArray) -> BoolArray:
+        """Rows that face the other surface at q (only these may become active)."""
+        ...
+
+    def tolerance(self, q: FloatArray, relative: float) -> FloatArray:
+        """Admissibility tolerance per row: Phi_A >= -tolerance_A counts as no penetration."""
+        ...
+
+    def gaps(self, q: FloatArray) -> FloatArray:
+        """Physical normal gap per row (NaN where not evaluable). *Shape:* ``(n_rows,)``."""
+        ...
+
+    def pressures(self, q: FloatArray, lam: FloatArray) -> FloatArray:
+        """Contact pressure per row from the multipliers. *Shape:* ``(n_rows,)``."""
+        ...
+
+
+__all__ = ["UnilateralConstraint"]

@@ -1,0 +1,224 @@
+"""Mortar segment-to-segment contact in 2D as a unilateral constraint block.
+
+One constraint per nonmortar node A, the weighted gap
+
+    Phi_A(q) = sum over (nonmortar segment, mortar segment) pairs of g~_A(q_pair),
+
+with segment normals and standard multipliers (see :mod:`emcontact.contact.mortar_gap_2d`).
+Each contribution is a function of SE(2) invariants of its four nodes, so Phi_A is invariant
+under rigid motions for any segmentation, and the pair discrete gradients are directional and
+free of net force and torque about the midpoint configuration. The candidate pairs are fixed
+for a step (:meth:`MortarContact2D.begin_step`), so that Phi is the same function at t_n and
+t_{n+1}; pairs that do not overlap contribute exactly zero.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import numpy as np
+import scipy.sparse as sp
+
+from emcontact._typing import BoolArray, FloatArray, IntArray
+from emcontact.assembly.internal_force import ForceMode
+from emcontact.contact.mortar_discrete_gradient_2d import (
+    mortar_pair_tangent_2d,
+    mortar_weighted_gap_discrete_gradient_2d,
+)
+from emcontact.contact.mortar_gap_2d import mortar_weighted_gap_2d, mortar_weighted_gap_gradient_2d
+from emcontact.contact.mortar_segments_2d import mortar_integrals_2d
+from emcontact.contact.pair_assembly import pair_dofs, rows_matrix, rows_sum, square_matrix
+from emcontact.contact.pairs import gather_pair_coordinates, mortar_pair_nodes
+from emcontact.contact.search import candidate_segment_pairs
+
+
+def fd_pair_tangent(
+    grad: Callable[[FloatArray], FloatArray], local: FloatArray, lam_pairs: FloatArray
+) -> FloatArray:
+    """Central-difference d(sum_A lam_A grad_A)/dq of per-pair gradients.
+
+    Args:
+        grad: Maps pair coordinates ``(n_pairs, c)`` to gradients ``(n_pairs, r, c)``.
+        local: Pair coordinates. *Shape:* ``(n_pairs, c)``.
+        lam_pairs: Multipliers of each pair's rows. *Shape:* ``(n_pairs, r)``.
+
+    Returns:
+        *Shape:* ``(n_pairs, c, c)``; entry (p, i, j) = d(sum_A lam_A G_Ai)/dq_j.
+    """
+    n_p, c = local.shape
+    scale = np.abs(local).max(axis=1, initial=1.0)[:, None]
+    h = 1e-6 * scale
+    out = np.empty((n_p, c, c))
+    for j in range(c):
+        e = np.zeros_like(local)
+        e[:, j] = h[:, 0]
+        gp = grad(local + e)
+        gm = grad(local - e)
+        out[:, :, j] = np.einsum("pa,pai->pi", lam_pairs, gp - gm) / (2.0 * h)
+    return out
+
+
+class MortarContact2D:
+    """Weighted-gap mortar constraints between two 2D surfaces.
+
+    Args:
+        label: Name for messages (``nonmortar -> mortar``).
+        nonmortar_segments: Nonmortar facets as global node pairs, outward oriented.
+            *Shape:* ``(n_s, 2)``.
+        mortar_segments: Mortar facets, outward oriented. *Shape:* ``(n_m, 2)``.
+        n_dofs: Size of the global dof vector.
+        margin: Broad-phase margin (a distance).
+        length_scale: Model length scale (for tolerances).
+        thickness: Out-of-plane thickness of the nonmortar body (pressure = lambda / thickness).
+    """
+
+    def __init__(
+        self,
+        label: str,
+        nonmortar_segments: IntArray,
+        mortar_segments: IntArray,
+        n_dofs: int,
+        margin: float,
+        length_scale: float,
+        thickness: float = 1.0,
+    ) -> None:
+        """Set up the rows (one per nonmortar node); no pairs until :meth:`begin_step`."""
+        self._label = label
+        self._s = np.ascontiguousarray(nonmortar_segments, dtype=np.int64)
+        self._m = np.ascontiguousarray(mortar_segments, dtype=np.int64)
+        self._n_dofs = n_dofs
+        self._margin = float(margin)
+        self._L = float(length_scale)
+        self._thickness = float(thickness)
+        self._rows = np.unique(self._s)
+        row_of = np.full(n_dofs // 2, -1, dtype=np.int64)
+        row_of[self._rows] = np.arange(self._rows.size)
+        self._row_of = row_of
+        self._set_pairs(np.empty((0, 2), dtype=np.int64))
+
+    # -- step definition --------------------------------------------------------------------
+    def _set_pairs(self, pairs: IntArray) -> None:
+        self._pairs = pairs
+        self._nodes = mortar_pair_nodes(self._s, self._m, pairs)
+        self._pair_rows = self._row_of[self._nodes[:, :2]]
+        self._dofs = pair_dofs(self._nodes)
+
+    def _candidates(self, q_a: FloatArray, q_b: FloatArray | None, margin: float) -> IntArray:
+        xa = q_a.reshape(-1, 2)
+        xb = None if q_b is None else q_b.reshape(-1, 2)
+        return candidate_segment_pairs(
+            xa[self._s], xa[self._m], margin,
+            None if xb is None else xb[self._s], None if xb is None else xb[self._m],
+        )  # fmt: skip
+
+    def begin_step(self, q_n: FloatArray, q_guess: FloatArray) -> None:
+        """Candidate pairs from the boxes of both configurations, inflated by the margin."""
+        self._set_pairs(self._candidates(q_n, q_guess, self._margin))
+
+    def covers(self, q_1: FloatArray) -> bool:
+        """True if every pair whose boxes touch at q_1 is among the step's candidates."""
+        now = self._candidates(q_1, None, 0.0)
+        if now.shape[0] == 0:
+            return True
+        key = self._pairs[:, 0] * self._m.shape[0] + self._pairs[:, 1]
+        key_now = now[:, 0] * self._m.shape[0] + now[:, 1]
+        return bool(np.all(np.isin(key_now, key)))
+
+    # -- Constraint protocol ----------------------------------------------------------------
+    @property
+    def label(self) -> str:
+        """Name of the pair."""
+        return self._label
+
+    @property
+    def n_rows(self) -> int:
+        """One row per nonmortar node."""
+        return int(self._rows.size)
+
+    @property
+    def row_nodes(self) -> IntArray:
+        """Global node of each row."""
+        return self._rows
+
+    @property
+    def is_time_dependent(self) -> bool:
+        """Contact does not depend on time explicitly."""
+        return False
+
+    def _local(self, q: FloatArray) -> FloatArray:
+        return gather_pair_coordinates(q.reshape(-1, 2), self._nodes)
+
+    def values(self, q: FloatArray, t: float = 0.0) -> FloatArray:
+        """Weighted gaps Phi_A(q). *Shape:* ``(n_rows,)``."""
+        if self._nodes.shape[0] == 0:
+            return np.zeros(self.n_rows)
+        return rows_sum(mortar_weighted_gap_2d(self._local(q)), self._pair_rows, self.n_rows)
+
+    def _rows_matrix(self, g: FloatArray) -> sp.csr_matrix:
+        return rows_matrix(g, self._pair_rows, self._dofs, self.n_rows, self._n_dofs)
+
+    def jacobian(self, q: FloatArray, t: float = 0.0) -> sp.csr_matrix:
+        """G(q) = dPhi/dq. *Shape:* ``(n_rows, n_dofs)``."""
+        if self._nodes.shape[0] == 0:
+            return sp.csr_matrix((self.n_rows, self._n_dofs))
+        return self._rows_matrix(mortar_weighted_gap_gradient_2d(self._local(q)))
+
+    def force_matrix(self, q_n: FloatArray, q_1: FloatArray, mode: ForceMode) -> sp.csr_matrix:
+        """Discrete gradient (energy-momentum), G(q_{n+1/2}) (midpoint) or G(q_{n+1})."""
+        if self._nodes.shape[0] == 0:
+            return sp.csr_matrix((self.n_rows, self._n_dofs))
+        ln, l1 = self._local(q_n), self._local(q_1)
+        if mode is ForceMode.DISCRETE_GRADIENT:
+            g = mortar_weighted_gap_discrete_gradient_2d(ln, l1)
+        elif mode is ForceMode.MIDPOINT:
+            g = mortar_weighted_gap_gradient_2d(0.5 * (ln + l1))
+        else:
+            g = mortar_weighted_gap_gradient_2d(l1)
+        return self._rows_matrix(g)
+
+    def force_tangent(
+        self, q_n: FloatArray, q_1: FloatArray, lam: FloatArray, mode: ForceMode
+    ) -> sp.csr_matrix | None:
+        """d(F^T lam)/dq_{n+1} from per-pair finite differences (Newton matrix only)."""
+        if self._nodes.shape[0] == 0 or not np.any(lam):
+            return None
+        lp = lam[self._pair_rows]
+        ln, l1 = self._local(q_n), self._local(q_1)
+        if mode is ForceMode.DISCRETE_GRADIENT:
+            k = mortar_pair_tangent_2d(ln, l1, lp)
+        elif mode is ForceMode.MIDPOINT:
+            k = 0.5 * fd_pair_tangent(mortar_weighted_gap_gradient_2d, 0.5 * (ln + l1), lp)
+        else:
+            k = fd_pair_tangent(mortar_weighted_gap_gradient_2d, l1, lp)
+        return square_matrix(k, self._dofs, self._n_dofs)
+
+    # -- UnilateralConstraint ---------------------------------------------------------------
+    def weights(self, q: FloatArray) -> FloatArray:
+        """D_A = sum_B n_AB: the overlap-weighted length of each row. *Shape:* ``(n_rows,)``."""
+        if self._nodes.shape[0] == 0:
+            return np.zeros(self.n_rows)
+        n_ab, _ = mortar_integrals_2d(self._local(q))
+        return rows_sum(n_ab.sum(axis=2), self._pair_rows, self.n_rows)
+
+    def evaluable(self, q: FloatArray) -> BoolArray:
+        """Rows with a non-empty overlap (D_A > 0)."""
+        return self.weights(q) > 0.0
+
+    def tolerance(self, q: FloatArray, relative: float) -> FloatArray:
+        """relative * L * D_A: a gap of relative * L, weighted like Phi_A."""
+        return relative * self._L * self.weights(q)
+
+    def gaps(self, q: FloatArray) -> FloatArray:
+        """Averaged gap Phi_A / D_A (NaN where D_A = 0)."""
+        d = self.weights(q)
+        out = np.full(self.n_rows, np.nan)
+        ok = d > 0.0
+        out[ok] = self.values(q)[ok] / d[ok]
+        return out
+
+    def pressures(self, q: FloatArray, lam: FloatArray) -> FloatArray:
+        """Nodal pressure lambda_A / thickness (standard multipliers interpolate pressure)."""
+        return lam / self._thickness
+
+
+__all__ = ["MortarContact2D", "fd_pair_tangent"]

@@ -1,0 +1,181 @@
+"""Node-to-segment contact in 2D as a unilateral constraint block.
+
+One constraint per slave node, Phi = cross(a, x_s - x_1) = |a| g with the master segment
+x_1 -> x_2 chosen once per step (:meth:`NodeToSegmentContact2D.begin_step`) and kept for both
+ends of the step (its extended line where the node leaves the segment). Phi is quadratic, so its
+midpoint gradient is an exact discrete gradient, free of net force and torque about the midpoint.
+A node that changes segment between steps evaluates its new constraint at t_n with the new
+segment; at convex corners this value is not zero, which is the known energy error of NTS.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import scipy.sparse as sp
+
+from emcontact._typing import BoolArray, FloatArray, IntArray
+from emcontact.assembly.internal_force import ForceMode
+from emcontact.contact.nts import (
+    _hessian,
+    nts_constraints,
+    nts_discrete_gradients,
+    nts_gaps,
+    nts_gradients,
+)
+from emcontact.contact.nts_selection import closest_segments
+from emcontact.contact.pair_assembly import pair_dofs, rows_matrix, rows_sum, square_matrix
+from emcontact.contact.pairs import gather_pair_coordinates, nts_pair_nodes
+
+
+class NodeToSegmentContact2D:
+    """NTS constraints of the slave nodes of one surface against a master surface.
+
+    Args:
+        label: Name for messages.
+        slave_segments: Slave facets (their nodes are the slave nodes). *Shape:* ``(n_s, 2)``.
+        master_segments: Master facets, outward oriented. *Shape:* ``(n_m, 2)``.
+        n_dofs: Size of the global dof vector.
+        length_scale: Model length scale (for tolerances).
+        thickness: Out-of-plane thickness of the slave body.
+        reference: Reference coordinates (tributary lengths for pressures). *Shape:* ``(n, 2)``.
+    """
+
+    def __init__(
+        self,
+        label: str,
+        slave_segments: IntArray,
+        master_segments: IntArray,
+        n_dofs: int,
+        length_scale: float,
+        thickness: float,
+        reference: FloatArray,
+    ) -> None:
+        """Rows are the slave nodes; tributary lengths from the reference slave facets."""
+        self._label = label
+        s = np.ascontiguousarray(slave_segments, dtype=np.int64)
+        self._m = np.ascontiguousarray(master_segments, dtype=np.int64)
+        self._rows = np.unique(s)
+        self._n_dofs = n_dofs
+        self._L = float(length_scale)
+        self._thickness = float(thickness)
+        row_of = np.full(n_dofs // 2, -1, dtype=np.int64)
+        row_of[self._rows] = np.arange(self._rows.size)
+        lengths = np.linalg.norm(reference[s[:, 1]] - reference[s[:, 0]], axis=1)
+        trib = np.zeros(self._rows.size)
+        np.add.at(trib, row_of[s].ravel(), np.repeat(0.5 * lengths, 2))
+        self._tributary = trib
+        self._set_selection(np.full(self._rows.size, -1, dtype=np.int64))
+
+    def _set_selection(self, seg: IntArray) -> None:
+        self._seg = seg
+        self._nodes, which = nts_pair_nodes(self._rows, self._m, seg)
+        self._pair_rows = which[:, None]
+        self._dofs = pair_dofs(self._nodes)
+
+    def _select(self, q: FloatArray) -> IntArray:
+        x = q.reshape(-1, 2)
+        return closest_segments(x[self._rows], x[self._m])
+
+    def begin_step(self, q_n: FloatArray, q_guess: FloatArray) -> None:
+        """Master segment of every slave node, chosen at the guess of q_{n+1}."""
+        self._set_selection(self._select(q_guess))
+
+    def covers(self, q_1: FloatArray) -> bool:
+        """False if a node penetrates at q_1 a segment other than the one it was given."""
+        now = self._select(q_1)
+        changed = np.flatnonzero(now != self._seg)
+        if changed.size == 0:
+            return True
+        nodes, which = nts_pair_nodes(self._rows[changed], self._m, now[changed])
+        if nodes.shape[0] == 0:
+            return True
+        g = nts_constraints(gather_pair_coordinates(q_1.reshape(-1, 2), nodes))
+        return bool(np.all(g >= 0.0))
+
+    @property
+    def label(self) -> str:
+        """Name of the pair."""
+        return self._label
+
+    @property
+    def n_rows(self) -> int:
+        """One row per slave node."""
+        return int(self._rows.size)
+
+    @property
+    def row_nodes(self) -> IntArray:
+        """Global node of each row."""
+        return self._rows
+
+    @property
+    def is_time_dependent(self) -> bool:
+        """Contact does not depend on time explicitly."""
+        return False
+
+    def _local(self, q: FloatArray) -> FloatArray:
+        return gather_pair_coordinates(q.reshape(-1, 2), self._nodes)
+
+    def values(self, q: FloatArray, t: float = 0.0) -> FloatArray:
+        """Phi = |a| g per row (0 for nodes without a segment, which are never active)."""
+        if self._nodes.shape[0] == 0:
+            return np.zeros(self.n_rows)
+        return rows_sum(nts_constraints(self._local(q))[:, None], self._pair_rows, self.n_rows)
+
+    def _rows_matrix(self, g: FloatArray) -> sp.csr_matrix:
+        return rows_matrix(g[:, None, :], self._pair_rows, self._dofs, self.n_rows, self._n_dofs)
+
+    def jacobian(self, q: FloatArray, t: float = 0.0) -> sp.csr_matrix:
+        """G(q). *Shape:* ``(n_rows, n_dofs)``."""
+        if self._nodes.shape[0] == 0:
+            return sp.csr_matrix((self.n_rows, self._n_dofs))
+        return self._rows_matrix(nts_gradients(self._local(q)))
+
+    def force_matrix(self, q_n: FloatArray, q_1: FloatArray, mode: ForceMode) -> sp.csr_matrix:
+        """Midpoint gradient (exact discrete gradient of the quadratic Phi) or G(q_{n+1})."""
+        if self._nodes.shape[0] == 0:
+            return sp.csr_matrix((self.n_rows, self._n_dofs))
+        ln, l1 = self._local(q_n), self._local(q_1)
+        if mode is ForceMode.ENDPOINT:
+            return self._rows_matrix(nts_gradients(l1))
+        return self._rows_matrix(nts_discrete_gradients(ln, l1))
+
+    def force_tangent(
+        self, q_n: FloatArray, q_1: FloatArray, lam: FloatArray, mode: ForceMode
+    ) -> sp.csr_matrix | None:
+        """lam H / 2 (midpoint forms) or lam H (endpoint); H is the constant Hessian."""
+        if self._nodes.shape[0] == 0 or not np.any(lam):
+            return None
+        factor = 1.0 if mode is ForceMode.ENDPOINT else 0.5
+        lp = lam[self._pair_rows[:, 0]]
+        k = factor * lp[:, None, None] * _hessian()[None, :, :]
+        return square_matrix(k, self._dofs, self._n_dofs)
+
+    def evaluable(self, q: FloatArray) -> BoolArray:
+        """Rows that have a master segment this step."""
+        return self._seg >= 0
+
+    def _segment_lengths(self, q: FloatArray) -> FloatArray:
+        out = np.zeros(self.n_rows)
+        if self._nodes.shape[0]:
+            x = q.reshape(-1, 2)
+            ln = np.linalg.norm(x[self._nodes[:, 2]] - x[self._nodes[:, 1]], axis=1)
+            out[self._pair_rows[:, 0]] = ln
+        return out
+
+    def tolerance(self, q: FloatArray, relative: float) -> FloatArray:
+        """relative * L * |a| (Phi carries the factor |a|)."""
+        return relative * self._L * self._segment_lengths(q)
+
+    def gaps(self, q: FloatArray) -> FloatArray:
+        """Signed normal distance to the (extended) master segment; NaN without a segment."""
+        out = np.full(self.n_rows, np.nan)
+        if self._nodes.shape[0]:
+            out[self._pair_rows[:, 0]] = nts_gaps(self._local(q))
+        return out
+
+    def pressures(self, q: FloatArray, lam: FloatArray) -> FloatArray:
+        """Nodal force lambda |a| spread over the tributary length, per thickness."""
+        return lam * self._segment_lengths(q) / (self._tributary * self._thickness)
+
+
+__all__ = ["NodeToSegmentContact2D"]
