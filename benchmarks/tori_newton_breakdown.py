@@ -1,35 +1,38 @@
 """Where the time of one energy-momentum Newton iteration goes, on the two-tori model.
 
 The model is the built-in scenario ``tori_free_flight`` (two hollow tori, 2 x 3120 hex8 cells,
-Neo-Hooke, 37 440 unknowns, no constraints), built with ``load_scenario`` + ``build``. The
+Neo-Hooke, 37 440 unknowns, no constraint rows), built with ``load_scenario`` + ``build``. The
 scenario itself flies rigidly (C_n = C_{n+1} everywhere, one Newton iteration per step), which
-would time the cheap midpoint branch of the Gonzalez stress. The benchmark therefore starts from a
-moderately deformed configuration of the same model:
+would only time the cheap midpoint branch of the Gonzalez stress. The benchmark therefore works
+at a moderately deformed state of the same model:
 
 * ``q_n = X + u_a``: each torus strained by an affine field of size ``--strain`` (default 1 %)
-  plus a quadratic (bending-like) part of the same size, velocities of the scenario;
-* the Newton iterate ``q_{n+1} = q_n + d`` with ``d = dt v_n + dt^2/2 a_n`` and ``a_n`` from a
+  plus a quadratic (bending-like) part of the same size, with the scenario's velocities;
+* the Newton iterate ``q_{n+1} = q_n + d``, ``d = dt v_n + dt^2/2 a_n`` with ``a_n`` from a
   lumped-mass explicit estimate, so that C_n != C_{n+1} (the full discrete-gradient branch).
 
-Measured per Newton iteration (medians over repetitions):
+Measured per Newton iteration:
 
-(a) ``InternalForceAssembler.assemble`` in ``DISCRETE_GRADIENT`` mode with the tangent, split
-    into the element kernel and the serial scatter;
-(b) the rest of an iteration of ``Stepper.step``: mass term, residual, norms and tolerances,
-    the Newton matrix ``c_M M + K`` as a new CSR matrix, the increment update -- the same
-    operations the stepper does, timed one by one;
+(a) ``InternalForceAssembler.assemble`` in ``DISCRETE_GRADIENT`` mode with the tangent, and
+    separately its element kernel (with and without the tangent) and its serial scatter;
+(b) the rest of one iteration of ``Stepper.step`` -- mass term, residual, norms of the
+    stopping rule, the Newton matrix ``c_M M + w K`` as a new CSR matrix, the increment update --
+    re-enacted operation by operation;
 (c) the sparse analysis (``solver.analyse``);
-(d) the numeric factorisation (``solver.factor`` as the stepper calls it; the row below it is the
-    part spent copying and checking the input matrix before the backend is called);
+(d) the numeric factorisation (``solver.factor``, as the stepper calls it; the row below it is
+    the part spent copying and checking the input before the backend runs);
 (e) the solve (``solver.solve``; below it, the residual check of the solution);
-(f) one full ``Stepper.step`` from the deformed state, with its Newton iteration count and the
-    time the parts above predict for it.
+(f) full ``Stepper.step`` calls from the deformed state with their Newton iteration count; the
+    time inside them spent in ``assemble``, ``factor`` and ``solve`` is recorded as well, and
+    what remains is the stepper's own work, an independent estimate of (b).
 
-The ratio (a + b) / d is the one the project targets at <= 30 %.
+(a) to (e) are measured in interleaved rounds (one sample of each per round), so that a change
+of the machine's load hits all of them alike; the ratio (a + b) / d, which the project targets
+at <= 30 %, is formed per round and its median reported.
 
 Run with ``python benchmarks/tori_newton_breakdown.py [--backends pardiso superlu]
-[--repeat N] [--slow-repeat N] [--strain EPS]``. SuperLU needs about half a minute or more per
-factorisation on this model: by default its factorisation and its step run once.
+[--rounds N] [--slow-rounds N] [--steps N] [--strain EPS]``. SuperLU needs half a minute or
+more per factorisation on this model: by default it gets one round and one step.
 """
 
 from __future__ import annotations
@@ -70,7 +73,7 @@ from emcontact.solvers.linear import (
 )
 
 SLOW_BACKENDS = ("superlu",)
-"""Backends whose factorisation takes tens of seconds on this model (``--slow-repeat``)."""
+"""Backends whose factorisation takes tens of seconds on this model (``--slow-rounds``)."""
 
 
 # ---------------------------------------------------------------------------------------------
@@ -100,20 +103,24 @@ def mkl_threads() -> str:
         return "n/a"
 
 
+def load_average() -> str:
+    """The 1, 5 and 15 minute load averages."""
+    return ", ".join(f"{x:.2f}" for x in os.getloadavg())
+
+
 def machine_lines() -> list[str]:
     """CPU, cores, threads, library versions and the current load average."""
     try:
         usable = len(os.sched_getaffinity(0))
     except AttributeError:
         usable = os.cpu_count() or 0
-    load = ", ".join(f"{x:.2f}" for x in os.getloadavg())
     return [
         f"CPU: {cpu_model()} ({os.cpu_count()} logical cores, {usable} usable)",
         f"threads: numba {numba.get_num_threads()} ({numba.config.THREADING_LAYER} layer), "
         f"MKL {mkl_threads()}",
         f"Python {platform.python_version()}, numpy {np.__version__}, scipy {scipy.__version__}, "
         f"numba {numba.__version__}",
-        f"load average (1, 5, 15 min): {load}",
+        f"load average (1, 5, 15 min): {load_average()}",
     ]
 
 
@@ -122,15 +129,12 @@ def machine_lines() -> list[str]:
 # ---------------------------------------------------------------------------------------------
 
 
-def timed(fn: Callable[[], Any], repeat: int) -> list[float]:
-    """Wall-clock seconds of ``repeat`` calls of ``fn`` (garbage collected before each)."""
-    out = []
-    for _ in range(max(1, repeat)):
-        gc.collect()
-        t0 = time.perf_counter()
-        fn()
-        out.append(time.perf_counter() - t0)
-    return out
+def once(fn: Callable[[], Any]) -> float:
+    """Wall-clock seconds of one call of ``fn`` (after a garbage collection)."""
+    gc.collect()
+    t0 = time.perf_counter()
+    fn()
+    return time.perf_counter() - t0
 
 
 def med(ts: list[float]) -> float:
@@ -153,57 +157,19 @@ def deformed_displacement(model: Model, strain: float) -> np.ndarray:
         X = model.reference[b.node_slice]
         r = X - X.mean(axis=0)
         R = float(np.max(np.linalg.norm(r, axis=1)))
-        u[b.node_slice] = strain * (r @ E.T) + strain * 0.5 * (
-            np.sum(r * r, axis=1)[:, None] / R
-        ) * n[None, :]
+        bend = 0.5 * np.sum(r * r, axis=1)[:, None] / R
+        u[b.node_slice] = strain * (r @ E.T) + strain * bend * n[None, :]
     return u.ravel()
 
 
 def newton_iterate(model: Model, asm: InternalForceAssembler, u_a: np.ndarray, v: np.ndarray,
-                   dt: float) -> np.ndarray:
+                   dt: float) -> np.ndarray:  # fmt: skip
     """d = dt v + dt^2/2 a with a = -M_lumped^-1 f_int(u_a): a realistic Newton iterate."""
     f, _, bad = asm.assemble(ForceMode.ENDPOINT, u_a, u_a, False)
     if bad is not None:
-        raise SystemExit(f"deformed state has an inverted cell ({bad}); lower --strain")
+        raise SystemExit(f"the deformed state has an inverted cell ({bad}); lower --strain")
     m_lumped = np.asarray(model.mass.sum(axis=1)).ravel()
     return dt * v - 0.5 * dt**2 * f / m_lumped
-
-
-# ---------------------------------------------------------------------------------------------
-# (a) assembly and (b) stepper overhead
-# ---------------------------------------------------------------------------------------------
-
-
-def measure_assembly(asm: InternalForceAssembler, u_a: np.ndarray, u_b: np.ndarray,
-                     repeat: int) -> dict[str, list[float]]:
-    """(a): the full assemble call, its element kernel and its scatter."""
-    mode = ForceMode.DISCRETE_GRADIENT
-    model = asm.model
-    ua = u_a.reshape(-1, model.dim)
-    ub = u_b.reshape(-1, model.dim)
-
-    def kernels(tangent: bool = True) -> None:
-        for k, b in enumerate(model.bodies):
-            element_forces(
-                int(mode), b.material_model, b.lame_lambda, b.shear_modulus, b.cells,
-                b.geometry.dNdX, b.geometry.wdV, ua, ub, tangent, asm._fe[k], asm._ke[k],
-                asm._status[k],
-            )  # fmt: skip
-
-    def scatters() -> None:
-        f = np.zeros(model.n_dofs)
-        data = asm._matrix.data
-        data[:] = 0.0
-        for k, b in enumerate(model.bodies):
-            scatter_vector(b.cell_dofs, asm._fe[k], f)
-            scatter_matrix(asm.pattern.positions[k], asm._ke[k], data)
-
-    return {
-        "assemble": timed(lambda: asm.assemble(mode, u_a, u_b, True), repeat),
-        "kernel": timed(kernels, repeat),
-        "kernel_force": timed(lambda: kernels(False), repeat),
-        "scatter": timed(scatters, repeat),
-    }
 
 
 def mass_on_pattern(model: Model, asm: InternalForceAssembler) -> np.ndarray:
@@ -215,71 +181,106 @@ def mass_on_pattern(model: Model, asm: InternalForceAssembler) -> np.ndarray:
     return out
 
 
-def measure_overhead(model: Model, asm: InternalForceAssembler, scheme: Any, state: State,
-                     d: np.ndarray, dt: float, repeat: int) -> dict[str, list[float]]:
-    """(b): the stepper's own work in one Newton iteration, re-enacted operation by operation.
+# ---------------------------------------------------------------------------------------------
+# the measured operations
+# ---------------------------------------------------------------------------------------------
 
-    These are the operations of ``Stepper.step`` for a model without constraint or contact
-    rows (the tori have none): mass term, residual, finiteness check, the norms of the
-    stopping rule, the Newton matrix c_M M + w K as a new CSR matrix, the increment update.
+
+class Operations:
+    """The operations of one Newton iteration at the benchmark state, as zero-argument calls.
+
+    ``stepper_*`` re-enact what ``Stepper.step`` does besides assembling and solving, for a model
+    without constraint or contact rows (the tori have none).
     """
-    co = scheme.coefficients(state, dt)
-    X = model.reference.ravel()
-    u_n = state.q - X
-    f_int, K, _ = asm.assemble(scheme.force_mode, u_n, u_n + d, True)
-    assert K is not None
-    K = K.copy()
-    f_ext = model.external_force(co.load_time)
-    mass_data = mass_on_pattern(model, asm)
-    abs_mass = abs(model.mass)
-    rng = np.random.default_rng(0)
-    dq = 1e-6 * rng.standard_normal(model.n_dofs)
-    eps100 = 100.0 * np.finfo(np.float64).eps
 
-    def residual() -> None:
-        q1 = state.q + d
+    def __init__(self, model: Model, asm: InternalForceAssembler, scheme: Any, state: State,
+                 d: np.ndarray, dt: float) -> None:  # fmt: skip
+        self.model, self.asm, self.scheme, self.state, self.d = model, asm, scheme, state, d
+        self.co = scheme.coefficients(state, dt)
+        self.u_a = state.q - model.reference.ravel()
+        self.u_b = self.u_a + d
+        f_int, K, bad = asm.assemble(scheme.force_mode, self.u_a, self.u_b, True)
+        assert K is not None and bad is None
+        self.f_int = f_int.copy()
+        self.K = K.copy()
+        self.f_ext = model.external_force(self.co.load_time)
+        self.mass_data = mass_on_pattern(model, asm)
+        self.abs_mass = abs(model.mass)
+        self.dq = 1e-6 * np.random.default_rng(0).standard_normal(model.n_dofs)
+        self.A = self.newton_matrix()
+
+    def newton_matrix(self) -> sp.csr_matrix:
+        """The matrix the stepper factorises (own copy of the pattern)."""
+        co, K = self.co, self.K
+        data = co.w_new * K.data + co.c_mass * self.mass_data
+        return sp.csr_matrix((data, K.indices.copy(), K.indptr.copy()), shape=K.shape)
+
+    # (a)
+    def assemble(self) -> None:
+        self.asm.assemble(ForceMode.DISCRETE_GRADIENT, self.u_a, self.u_b, True)
+
+    def _kernels(self, tangent: bool) -> None:
+        asm, ua, ub = self.asm, self.u_a.reshape(-1, self.model.dim), self.u_b.reshape(
+            -1, self.model.dim
+        )
+        for k, b in enumerate(self.model.bodies):
+            element_forces(
+                int(ForceMode.DISCRETE_GRADIENT), b.material_model, b.lame_lambda,
+                b.shear_modulus, b.cells, b.geometry.dNdX, b.geometry.wdV, ua, ub, tangent,
+                asm._fe[k], asm._ke[k], asm._status[k],
+            )  # fmt: skip
+
+    def kernel(self) -> None:
+        self._kernels(True)
+
+    def kernel_force(self) -> None:
+        self._kernels(False)
+
+    def scatter(self) -> None:
+        asm = self.asm
+        f = np.zeros(self.model.n_dofs)
+        data = asm._matrix.data
+        data[:] = 0.0
+        for k, b in enumerate(self.model.bodies):
+            scatter_vector(b.cell_dofs, asm._fe[k], f)
+            scatter_matrix(asm.pattern.positions[k], asm._ke[k], data)
+
+    # (b)
+    def stepper_residual(self) -> None:
+        model, co, d = self.model, self.co, self.d
+        q1 = self.state.q + d
         inertia = co.c_mass * (model.mass @ (d - co.d_hat))
         f_c = np.zeros(model.n_dofs)  # constraint forces: none in this model
-        R = inertia + co.w_new * (f_int - f_ext - f_c)
+        R = inertia + co.w_new * (self.f_int - self.f_ext - f_c)
         if not np.all(np.isfinite(R)):
             raise RuntimeError("non-finite residual")
         R_norm = float(np.linalg.norm(R))
         f_ref = max(
             float(np.linalg.norm(inertia)),
-            float(np.linalg.norm(f_int)),
-            float(np.linalg.norm(f_ext)),
+            float(np.linalg.norm(self.f_int)),
+            float(np.linalg.norm(self.f_ext)),
             float(np.linalg.norm(f_c)),
         )
-        noise = eps100 * (
-            co.c_mass * float(np.linalg.norm(abs_mass @ (np.abs(d) + np.abs(co.d_hat)))) + f_ref
+        noise = (100.0 * np.finfo(np.float64).eps) * (
+            co.c_mass * float(np.linalg.norm(self.abs_mass @ (np.abs(d) + np.abs(co.d_hat))))
+            + f_ref
         )
-        _ = (q1, R_norm, noise)
+        _ = q1, R_norm, noise
 
-    def matrix() -> None:
-        data = co.w_new * K.data + co.c_mass * mass_data
+    def stepper_matrix(self) -> None:
+        co, K = self.co, self.K
+        data = co.w_new * K.data + co.c_mass * self.mass_data
         Kt = sp.csr_matrix((data, K.indices, K.indptr), shape=K.shape)
-        _ = -f_int, Kt
+        _ = -self.f_int, Kt
 
-    def update() -> None:
-        d1 = d + dq
-        _ = d1, float(np.linalg.norm(dq))
-
-    return {
-        "residual": timed(residual, repeat),
-        "matrix": timed(matrix, repeat),
-        "update": timed(update, repeat),
-    }
+    def stepper_update(self) -> None:
+        d1 = self.d + self.dq
+        _ = d1, float(np.linalg.norm(self.dq))
 
 
-def newton_matrix(model: Model, asm: InternalForceAssembler, scheme: Any, state: State,
-                  d: np.ndarray, dt: float) -> sp.csr_matrix:
-    """The matrix the stepper factorises at the benchmark state (no constraint rows here)."""
-    co = scheme.coefficients(state, dt)
-    u_n = state.q - model.reference.ravel()
-    _, K, _ = asm.assemble(scheme.force_mode, u_n, u_n + d, True)
-    assert K is not None
-    data = co.w_new * K.data + co.c_mass * mass_on_pattern(model, asm)
-    return sp.csr_matrix((data, K.indices.copy(), K.indptr.copy()), shape=K.shape)
+CHEAP = ("assemble", "kernel", "kernel_force", "scatter",
+         "stepper_residual", "stepper_matrix", "stepper_update")  # fmt: skip
+"""Operations sampled several times per round (they take milliseconds)."""
 
 
 class TimedAssembler:
@@ -288,13 +289,11 @@ class TimedAssembler:
     def __init__(self, inner: InternalForceAssembler) -> None:
         self.inner = inner
         self.seconds = 0.0
-        self.calls = 0
 
     def assemble(self, *args: Any) -> Any:
         t0 = time.perf_counter()
         out = self.inner.assemble(*args)
         self.seconds += time.perf_counter() - t0
-        self.calls += 1
         return out
 
     def __getattr__(self, name: str) -> Any:
@@ -302,22 +301,20 @@ class TimedAssembler:
 
 
 # ---------------------------------------------------------------------------------------------
-# (c)-(f) per backend
+# per backend
 # ---------------------------------------------------------------------------------------------
 
 
-def measure_backend(kind: str, model: Model, problem: Any, asm: InternalForceAssembler,
-                    state: State, d: np.ndarray, dt: float, repeat: int) -> dict[str, Any]:
-    """Analysis, factorisation, solve and full steps with one backend."""
+def measure_backend(kind: str, ops: Operations, problem: Any, dt: float, rounds: int,
+                    cheap_per_round: int, n_steps: int, warm_up: bool) -> dict[str, Any]:  # fmt: skip
+    """Interleaved rounds of (a)-(e), then full steps, with one backend."""
     solver = make_linear_solver(kind)
-    stepper = Stepper(model, problem.scheme, solver, problem.settings.newton, assembler=asm)
-    A = newton_matrix(model, asm, problem.scheme, state, d, dt)
+    A = ops.A
     b = np.random.default_rng(1).standard_normal(A.shape[0])
     res: dict[str, Any] = {"name": solver.name}
-
-    res["analyse"] = timed(lambda: solver.analyse(A), repeat)
-    res["factor"] = timed(lambda: solver.factor(A), repeat)
-    res["factor_nnz"] = solver.stats.factor_nnz
+    samples: dict[str, list[float]] = {k: [] for k in (*CHEAP, "analyse", "factor",
+                                                        "factor_copy", "solve", "solve_check")}
+    ratios: list[float] = []
 
     def copy_and_checks() -> None:  # what factor() does before the backend's numeric phase
         C = _prepare_matrix(A, solver.name)
@@ -325,27 +322,48 @@ def measure_backend(kind: str, model: Model, problem: Any, asm: InternalForceAss
         if solver.name == "pardiso":  # the value comparison in PardisoSolver._do_factor
             np.array_equal(C.data, A.data)
 
-    res["factor_copy"] = timed(copy_and_checks, max(repeat, 5))
-    x = solver.solve(b)
-    res["solve"] = timed(lambda: solver.solve(b), max(repeat, 5))
-    res["solve_check"] = timed(lambda: solver._solution_problem(b, x), max(repeat, 5))
+    if warm_up:  # first MKL calls start its threads; SuperLU has nothing to warm up
+        solver.analyse(A)
+        solver.factor(A)
+        solver.solve(b)
+    for _ in range(rounds):
+        round_cheap: dict[str, list[float]] = {k: [] for k in CHEAP}
+        for _ in range(cheap_per_round):
+            for k in CHEAP:
+                round_cheap[k].append(once(getattr(ops, k)))
+        for k in CHEAP:
+            samples[k] += round_cheap[k]
+        samples["analyse"].append(once(lambda: solver.analyse(A)))
+        t_fac = once(lambda: solver.factor(A))
+        samples["factor"].append(t_fac)
+        samples["factor_copy"].append(once(copy_and_checks))
+        x = solver.solve(b)
+        samples["solve"].append(once(lambda: solver.solve(b)))
+        samples["solve_check"].append(once(lambda: solver._solution_problem(b, x)))
+        ab = sum(med(round_cheap[k]) for k in
+                 ("assemble", "stepper_residual", "stepper_matrix", "stepper_update"))  # fmt: skip
+        ratios.append(ab / t_fac)
+    res.update(samples)
+    res["ratio"] = ratios
+    res["factor_nnz"] = solver.stats.factor_nnz
     res["rel_residual"] = float(np.linalg.norm(A @ x - b) / np.linalg.norm(b))
 
-    # (f): full steps; inside them, the time in assemble, factor and solve is recorded too,
-    # and the stepper's own work is what remains
-    timed_asm = TimedAssembler(asm)
-    stepper.assembler = timed_asm  # type: ignore[assignment]
+    # (f): full steps; the time inside them spent in assemble, factor and solve is recorded,
+    # what remains is the stepper's own work
+    timed_asm = TimedAssembler(ops.asm)
+    stepper = Stepper(ops.model, problem.scheme, solver, problem.settings.newton,
+                      assembler=timed_asm)  # type: ignore[arg-type]  # fmt: skip
     keys = ("step", "iterations", "step_analyses", "step_factors", "in_assemble", "in_factor",
             "in_solve", "in_rest")  # fmt: skip
     for k in keys:
         res[k] = []
     st = solver.stats
-    for _ in range(repeat):
+    for _ in range(n_steps):
         before = (st.n_analyse, st.n_factor, st.t_analyse, st.t_factor, st.t_solve)
         timed_asm.seconds = 0.0
         gc.collect()
         t0 = time.perf_counter()
-        _new, rep = stepper.step(state, dt)
+        _new, rep = stepper.step(ops.state, dt)
         t_step = time.perf_counter() - t0
         t_fac = (st.t_analyse - before[2]) + (st.t_factor - before[3])
         t_sol = st.t_solve - before[4]
@@ -366,24 +384,96 @@ def measure_backend(kind: str, model: Model, problem: Any, asm: InternalForceAss
 # ---------------------------------------------------------------------------------------------
 
 
-def _ms(x: float) -> str:
-    return f"{1e3 * x:10.1f}"
+def print_table(results: list[dict[str, Any]]) -> None:
+    """The per-backend table: medians in ms (minimum in brackets for the cheap parts)."""
+    names = [r["name"] for r in results]
+    width = 18
+
+    def line(label: str, vals: list[str]) -> None:
+        print(f"  {label:<42}" + "".join(f"{v:>{width}}" for v in vals))
+
+    def ms(key: str, with_min: bool = True) -> list[str]:
+        out = []
+        for r in results:
+            ts = r[key]
+            text = f"{1e3 * med(ts):.1f}"
+            if with_min and len(ts) > 1:
+                text += f" [{1e3 * min(ts):.1f}]"
+            out.append(text)
+        return out
+
+    def b_total(r: dict[str, Any]) -> float:
+        return sum(med(r[k]) for k in ("stepper_residual", "stepper_matrix", "stepper_update"))
+
+    print("  per Newton iteration (median [min] over all samples, ms):")
+    line("", names)
+    line("(a) assembly: residual + tangent", ms("assemble"))
+    line("    element kernel (parallel)", ms("kernel"))
+    line("      same kernel, force only", ms("kernel_force"))
+    line("    scatter f and K (serial)", ms("scatter"))
+    line("(b) stepper overhead", [f"{1e3 * b_total(r):.1f}" for r in results])
+    line("    mass term, residual, norms", ms("stepper_residual"))
+    line("    Newton matrix c_M M + w K (CSR)", ms("stepper_matrix"))
+    line("    increment update", ms("stepper_update"))
+    line("(c) analysis (solver.analyse)", ms("analyse"))
+    line("(d) factorisation (solver.factor)", ms("factor"))
+    line("    of which input copy + checks", ms("factor_copy"))
+    line("(e) solve (solver.solve)", ms("solve"))
+    line("    of which residual check", ms("solve_check"))
+    line("samples: cheap parts / (c)-(e)",
+         [f"{len(r['assemble'])} / {len(r['factor'])}" for r in results])  # fmt: skip
+    line("nnz(L+U)", [f"{r['factor_nnz']:.3g}" for r in results])
+    line("solve rel. residual", [f"{r['rel_residual']:.1e}" for r in results])
+    line("ratio (a+b)/d, median over rounds",
+         [f"{100 * med(r['ratio']):.0f} %" for r in results])  # fmt: skip
+    line("  target", ["<= 30 %" for _ in results])
+    alt = []
+    for r in results:
+        copy = med(r["factor_copy"])
+        alt.append((med(r["assemble"]) + b_total(r) + copy) / (med(r["factor"]) - copy))
+    line("ratio (a+b+copy)/(d-copy), from medians", [f"{100 * x:.0f} %" for x in alt])
+    print()
+    print("  (f) full step Stepper.step from the deformed state (median, ms):")
+    line("", names)
+    line("step", ms("step"))
+    line("Newton iterations", [f"{statistics.median(r['iterations']):g}" for r in results])
+    line("inside: assemble (iterations + 1 calls)", ms("in_assemble", False))
+    line("inside: factor (+ any analysis)", ms("in_factor", False))
+    line("inside: solve", ms("in_solve", False))
+    line("inside: the rest (stepper's own work)", ms("in_rest", False))
+    line("  the rest per iteration", [
+        f"{1e3 * med(r['in_rest']) / max(1.0, statistics.median(r['iterations'])):.1f}"
+        for r in results
+    ])  # fmt: skip
+    predicted = []
+    for r in results:
+        n = statistics.median(r["iterations"])
+        a, bt, bres = med(r["assemble"]), b_total(r), med(r["stepper_residual"])
+        predicted.append(n * (a + bt + med(r["factor"]) + med(r["solve"])) + a + bres)
+    line("predicted: n (a+b+d+e) + a + b_residual", [f"{1e3 * p:.1f}" for p in predicted])
+    line("analyses / factorisations per step", [
+        f"{max(r['step_analyses'])} / {statistics.median(r['step_factors']):g}" for r in results
+    ])  # fmt: skip
+    line("steps timed", [f"{len(r['step'])}" for r in results])
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument(
         "--backends", nargs="+", default=None,
-        help="linear solver backends (default: pardiso if available, and superlu)",
+        help="linear solver backends (default: pardiso if available, then superlu)",
+    )  # fmt: skip
+    parser.add_argument("--rounds", type=int, default=9, help="interleaved rounds of (a)-(e)")
+    parser.add_argument(
+        "--slow-rounds", type=int, default=1,
+        help=f"rounds for {', '.join(SLOW_BACKENDS)} (one factorisation each)",
     )  # fmt: skip
     parser.add_argument(
-        "--repeat", type=int, default=9,
-        help="repetitions of each measurement (assembly and overhead: at least 20)",
+        "--cheap-samples", type=int, default=27,
+        help="samples of each cheap part (assembly, overhead) per backend, spread over rounds",
     )  # fmt: skip
-    parser.add_argument(
-        "--slow-repeat", type=int, default=1,
-        help=f"repetitions of factorisation/analysis/step for {', '.join(SLOW_BACKENDS)}",
-    )  # fmt: skip
+    parser.add_argument("--steps", type=int, default=5, help="full steps timed per backend")
+    parser.add_argument("--slow-steps", type=int, default=1, help="full steps for slow backends")
     parser.add_argument("--strain", type=float, default=0.01, help="size of the deformation")
     parser.add_argument("--scenario", default="tori_free_flight")
     args = parser.parse_args()
@@ -393,18 +483,18 @@ def main() -> None:
             args.backends.insert(0, LinearSolverKind.PARDISO.value)
 
     print("machine:")
-    for line in machine_lines():
-        print(f"  {line}")
+    for text in machine_lines():
+        print(f"  {text}")
 
     t0 = time.perf_counter()
     problem = build(load_scenario(args.scenario))
     model = problem.model
     dt = problem.settings.time_step
     t_build = time.perf_counter() - t0
-    cells = " + ".join(f"{b.mesh.n_cells}" for b in model.bodies)
     t0 = time.perf_counter()
     asm = InternalForceAssembler(model)
     t_asm_init = time.perf_counter() - t0
+    cells = " + ".join(f"{b.mesh.n_cells}" for b in model.bodies)
     print(
         f"model: {args.scenario}, {cells} cells, {model.n_dofs} unknowns, "
         f"{model.n_constraint_rows} constraint rows, K nnz = {asm.pattern.indices.shape[0]}, "
@@ -412,7 +502,7 @@ def main() -> None:
     )
     print(f"  build {t_build:.2f} s, assembler set-up (pattern) {t_asm_init:.2f} s")
 
-    # numba: the first call compiles (or loads the on-disk cache)
+    # numba: the first calls compile (or load the on-disk cache)
     u_a = deformed_displacement(model, args.strain)
     t0 = time.perf_counter()
     d = newton_iterate(model, asm, u_a, model.v0, dt)
@@ -420,102 +510,39 @@ def main() -> None:
     t0 = time.perf_counter()
     asm.assemble(ForceMode.DISCRETE_GRADIENT, u_a, u_a + d, True)
     t_warm_dg = time.perf_counter() - t0
-    asm.strain_energy(u_a)
     print(
         f"  numba first calls (compile or cache load): endpoint force {t_warm_end:.1f} s, "
         f"discrete-gradient force + tangent {t_warm_dg:.1f} s"
     )
     state = State(0, 0.0, model.reference.ravel() + u_a, model.v0.copy(),
                   np.zeros(model.n_constraint_rows))  # fmt: skip
+    ops = Operations(model, asm, problem.scheme, state, d, dt)
+    for k in CHEAP:  # warm every code path once
+        getattr(ops, k)()
     print(
-        f"state: deformed by --strain {args.strain:g}; strain energy "
+        f"state: deformed by --strain {args.strain:g}: strain energy "
         f"{asm.strain_energy(u_a):.4g}, kinetic energy "
         f"{0.5 * float(model.v0 @ (model.mass @ model.v0)):.4g}"
     )
 
-    a = measure_assembly(asm, u_a, u_a + d, max(args.repeat, 20))
-    b = measure_overhead(model, asm, problem.scheme, state, d, dt, max(args.repeat, 20))
-    t_a = med(a["assemble"])
-    t_b_res = med(b["residual"])
-    t_b_mat = med(b["matrix"]) + med(b["update"])
-    t_b = t_b_res + t_b_mat
-
-    print()
-    print("per Newton iteration, independent of the linear solver (median [min], ms):")
-    rows = [
-        ("(a) assembly: residual + tangent", a["assemble"]),
-        ("    element kernel (parallel)", a["kernel"]),
-        ("      same kernel, force only", a["kernel_force"]),
-        ("    scatter f and K (serial)", a["scatter"]),
-        ("(b) stepper overhead", None),
-        ("    mass term, residual, norms", b["residual"]),
-        ("    Newton matrix c_M M + K (CSR)", b["matrix"]),
-        ("    increment update", b["update"]),
-    ]
-    for label, ts in rows:
-        if ts is None:
-            print(f"  {label:<36} {_ms(t_b)}")
-        else:
-            print(f"  {label:<36} {_ms(med(ts))} [{1e3 * min(ts):.1f}]  n={len(ts)}")
-
     results = []
     for kind in args.backends:
-        rep = args.slow_repeat if kind in SLOW_BACKENDS else args.repeat
-        print(f"\nmeasuring {kind} ({rep} repetition(s)) ...", flush=True)
+        slow = kind in SLOW_BACKENDS
+        rounds = args.slow_rounds if slow else args.rounds
+        per_round = max(1, -(-args.cheap_samples // rounds))
+        n_steps = args.slow_steps if slow else args.steps
+        print(f"measuring {kind}: {rounds} round(s), {n_steps} step(s) ...", flush=True)
         try:
-            results.append(measure_backend(kind, model, problem, asm, state, d, dt, rep))
+            results.append(
+                measure_backend(kind, ops, problem, dt, rounds, per_round, n_steps, not slow)
+            )
         except SolverError as exc:
             print(f"  {kind} unavailable: {exc}")
-
-    if not results:
-        return
-    names = [r["name"] for r in results]
-    width = 14
+    if results:
+        print()
+        print_table(results)
     print()
-    print("per backend (median, ms; n = repetitions):")
-    print(f"  {'':<40}" + "".join(f"{n:>{width}}" for n in names))
-
-    def line(label: str, vals: list[str]) -> None:
-        print(f"  {label:<40}" + "".join(f"{v:>{width}}" for v in vals))
-
-    line("(a) assembly + tangent", [f"{1e3 * t_a:.1f}" for _ in results])
-    line("(b) stepper overhead", [f"{1e3 * t_b:.1f}" for _ in results])
-    line("(c) analysis", [f"{1e3 * med(r['analyse']):.1f}" for r in results])
-    line("(d) factorisation (solver.factor)", [f"{1e3 * med(r['factor']):.1f}" for r in results])
-    line("    of which input copy + checks", [f"{1e3 * med(r['factor_copy']):.1f}" for r in results])
-    line("(e) solve (solver.solve)", [f"{1e3 * med(r['solve']):.1f}" for r in results])
-    line("    of which residual check", [f"{1e3 * med(r['solve_check']):.1f}" for r in results])
-    line("(f) full step (Stepper.step)", [f"{1e3 * med(r['step']):.1f}" for r in results])
-    line("    Newton iterations", [f"{statistics.median(r['iterations']):g}" for r in results])
-    predicted = []
-    for r in results:
-        n = statistics.median(r["iterations"])
-        t_it = t_a + t_b + med(r["factor"]) + med(r["solve"])
-        predicted.append(n * t_it + t_a + t_b_res)
-    line("    predicted n (a+b+d+e) + a + b_res", [f"{1e3 * p:.1f}" for p in predicted])
-    line("    inside it: assembly (n+1 calls)", [f"{1e3 * med(r['in_assemble']):.1f}" for r in results])
-    line("    inside it: factor (+ any analysis)", [f"{1e3 * med(r['in_factor']):.1f}" for r in results])
-    line("    inside it: solve", [f"{1e3 * med(r['in_solve']):.1f}" for r in results])
-    line("    inside it: the rest (stepper's own)", [f"{1e3 * med(r['in_rest']):.1f}" for r in results])
-    line("    the rest per iteration",
-         [f"{1e3 * med(r['in_rest']) / max(1, statistics.median(r['iterations'])):.1f}"
-          for r in results])  # fmt: skip
-    line("    analyses / factorisations in step",
-         [f"{max(r['step_analyses'])} / {statistics.median(r['step_factors']):g}"
-          for r in results])  # fmt: skip
-    line("repetitions (c, d / step)", [f"{len(r['factor'])} / {len(r['step'])}" for r in results])
-    line("nnz(L+U)", [f"{r['factor_nnz']:.3g}" for r in results])
-    line("solve rel. residual", [f"{r['rel_residual']:.1e}" for r in results])
-    line("ratio (a+b) / d  [target <= 30 %]",
-         [f"{100 * (t_a + t_b) / med(r['factor']):.1f} %" for r in results])  # fmt: skip
-    t_ab_min = min(a["assemble"]) + sum(min(b[k]) for k in ("residual", "matrix", "update"))
-    line("ratio (a+b) / d from the minima",
-         [f"{100 * t_ab_min / min(r['factor']):.1f} %" for r in results])  # fmt: skip
-    line("ratio (a+b+copy) / (d-copy)",
-         [f"{100 * (t_a + t_b + med(r['factor_copy'])) / (med(r['factor']) - med(r['factor_copy'])):.1f} %"
-          for r in results])  # fmt: skip
-    print()
-    print(f"load average at the end: {', '.join(f'{x:.2f}' for x in os.getloadavg())}")
+    print(f"load average at the end (1, 5, 15 min): {load_average()}")
 
 
 if __name__ == "__main__":

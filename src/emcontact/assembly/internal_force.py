@@ -37,6 +37,10 @@ from emcontact.materials.base import (
 )
 
 
+PARALLEL_MIN_CELLS = 2000
+"""Bodies with fewer cells are assembled serially (thread start-up would dominate)."""
+
+
 class ForceMode(IntEnum):
     """Which configuration(s) the internal force is evaluated at."""
 
@@ -47,15 +51,21 @@ class ForceMode(IntEnum):
 
 @njit(cache=True)
 def _deformation_gradient(u, cell_nodes, dN, F):  # type: ignore[no-untyped-def]
-    """F = I + sum_a u_a (x) dN_a/dX for one Gauss point."""
+    """F = I + sum_a (u_a - u_0) (x) dN_a/dX for one Gauss point.
+
+    Subtracting the displacement u_0 of the cell's first node changes nothing in exact
+    arithmetic (sum_a dN_a/dX = 0) but removes the rounding error eps |u| / h that a large rigid
+    translation would otherwise put into F.
+    """
     dim = F.shape[0]
+    n0 = cell_nodes[0]
     for i in range(dim):
         for J in range(dim):
             F[i, J] = 1.0 if i == J else 0.0
-    for a in range(cell_nodes.shape[0]):
+    for a in range(1, cell_nodes.shape[0]):
         n = cell_nodes[a]
         for i in range(dim):
-            ui = u[n, i]
+            ui = u[n, i] - u[n0, i]
             for J in range(dim):
                 F[i, J] += ui * dN[a, J]
 
@@ -240,6 +250,12 @@ def element_forces(
     ``status[c]`` is set to 1 when det F <= 0 (or the material rejects C) at a Gauss point.
     The cells are processed in ``4 * threads`` chunks in parallel.
     """
+    if dNdX.shape[0] < PARALLEL_MIN_CELLS:
+        _cells_range(
+            0, dNdX.shape[0], mode, model, lam, mu, cells, dNdX, wdV, ua, ub, want_tangent,
+            fe, ke, status,
+        )  # fmt: skip
+        return
     n_chunks = max(1, min(dNdX.shape[0], 4 * get_num_threads()))
     _element_forces_parallel(
         mode, model, lam, mu, cells, dNdX, wdV, ua, ub, want_tangent, fe, ke, status, n_chunks

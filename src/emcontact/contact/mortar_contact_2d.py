@@ -183,14 +183,18 @@ class MortarContact2D:
         if self._nodes.shape[0] == 0 or not np.any(lam):
             return None
         lp = lam[self._pair_rows]
-        ln, l1 = self._local(q_n), self._local(q_1)
+        loaded = np.flatnonzero(np.any(lp != 0.0, axis=1))  # pairs of rows that carry force
+        lp = lp[loaded]
+        nodes = self._nodes[loaded]
+        x_n, x_1 = q_n.reshape(-1, 2), q_1.reshape(-1, 2)
+        ln, l1 = gather_pair_coordinates(x_n, nodes), gather_pair_coordinates(x_1, nodes)
         if mode is ForceMode.DISCRETE_GRADIENT:
             k = mortar_pair_tangent_2d(ln, l1, lp)
         elif mode is ForceMode.MIDPOINT:
             k = 0.5 * fd_pair_tangent(mortar_weighted_gap_gradient_2d, 0.5 * (ln + l1), lp)
         else:
             k = fd_pair_tangent(mortar_weighted_gap_gradient_2d, l1, lp)
-        return square_matrix(k, self._dofs, self._n_dofs)
+        return square_matrix(k, self._dofs[loaded], self._n_dofs)
 
     # -- UnilateralConstraint ---------------------------------------------------------------
     def weights(self, q: FloatArray) -> FloatArray:

@@ -178,6 +178,8 @@ class Stepper:
         opts = self.options
         lam_c = np.where(active, lam_c, 0.0)
         dq_norm = np.inf
+        R_prev = np.inf
+        R_prev_stalled_ok = False
         it = 0
         while True:
             q1 = state.q + d
@@ -209,8 +211,13 @@ class Stepper:
             res_ok = R_norm <= max(opts.residual_tolerance * f_ref, noise)
             phi_ok = phi_norm <= opts.increment_tolerance * self._L
             inc_ok = dq_norm <= opts.increment_tolerance * self._L or (it == 0 and R_norm == 0.0)
-            if res_ok and phi_ok and inc_ok:
+            # at the floating-point floor (positions carry eps |x|) R stops decreasing while
+            # the increments are already below tolerance: that iterate is converged
+            stalled = it >= 2 and R_norm >= 0.5 * R_prev and R_prev_stalled_ok
+            if (res_ok or stalled) and phi_ok and inc_ok:
                 break
+            R_prev_stalled_ok = dq_norm <= opts.increment_tolerance * self._L
+            R_prev = R_norm
             if it >= opts.max_iterations:
                 raise StepFailedError(
                     f"Newton did not converge in {it} iterations "

@@ -16,6 +16,13 @@ class NewtonOptions:
     * ||Phi|| <= increment_tolerance * L and the last increment ||dq|| <= increment_tolerance * L,
       with L the diagonal of the model's reference bounding box.
 
+    The residual test passes too when ||R|| is below the rounding error of its own evaluation
+    (about 100 eps times the size of the terms that cancel in it), or when ||R|| has stopped
+    decreasing (less than a factor 2 over the last iteration) while the last two increments were
+    already below the increment tolerance: positions carry a rounding error eps |x|, so a body
+    that has travelled far cannot reduce R below eps |x| E h, and further iterations would only
+    repeat the same iterate.
+
     Attributes:
         residual_tolerance: Relative force tolerance.
         increment_tolerance: Relative position tolerance.
