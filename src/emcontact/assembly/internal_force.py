@@ -36,7 +36,6 @@ from emcontact.materials.base import (
     pk2_stress,
 )
 
-
 PARALLEL_MIN_CELLS = 2000
 """Bodies with fewer cells are assembled serially (thread start-up would dominate)."""
 

@@ -209,7 +209,7 @@ class MortarContact2D:
         return self.weights(q) > 0.0
 
     def tolerance(self, q: FloatArray, relative: float) -> FloatArray:
-        """relative * L * D_A: a gap of relative * L, weighted like Phi_A."""
+        """Tolerance relative * L * D_A: a gap of relative * L, weighted like Phi_A."""
         return relative * self._L * self.weights(q)
 
     def gaps(self, q: FloatArray) -> FloatArray:

@@ -86,7 +86,7 @@ class NodeToSegmentContact2D:
         changed = np.flatnonzero(now != self._seg)
         if changed.size == 0:
             return True
-        nodes, which = nts_pair_nodes(self._rows[changed], self._m, now[changed])
+        nodes, _ = nts_pair_nodes(self._rows[changed], self._m, now[changed])
         if nodes.shape[0] == 0:
             return True
         g = nts_constraints(gather_pair_coordinates(q_1.reshape(-1, 2), nodes))
@@ -142,7 +142,7 @@ class NodeToSegmentContact2D:
     def force_tangent(
         self, q_n: FloatArray, q_1: FloatArray, lam: FloatArray, mode: ForceMode
     ) -> sp.csr_matrix | None:
-        """lam H / 2 (midpoint forms) or lam H (endpoint); H is the constant Hessian."""
+        """Tangent lam H / 2 (midpoint forms) or lam H (endpoint); H is the constant Hessian."""
         if self._nodes.shape[0] == 0 or not np.any(lam):
             return None
         factor = 1.0 if mode is ForceMode.ENDPOINT else 0.5
@@ -163,7 +163,7 @@ class NodeToSegmentContact2D:
         return out
 
     def tolerance(self, q: FloatArray, relative: float) -> FloatArray:
-        """relative * L * |a| (Phi carries the factor |a|)."""
+        """Tolerance relative * L * |a| (Phi carries the factor |a|)."""
         return relative * self._L * self._segment_lengths(q)
 
     def gaps(self, q: FloatArray) -> FloatArray:

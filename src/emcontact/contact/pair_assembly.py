@@ -31,7 +31,7 @@ def rows_matrix(
         n_rows: Rows of the block.
         n_dofs: Columns.
     """
-    n_p, r, c = values.shape
+    _, r, c = values.shape
     rows = np.repeat(pair_rows[:, :, None], c, axis=2)
     cols = np.repeat(dofs[:, None, :], r, axis=1)
     m = sp.csr_matrix((values.ravel(), (rows.ravel(), cols.ravel())), shape=(n_rows, n_dofs))
@@ -41,7 +41,7 @@ def rows_matrix(
 
 def square_matrix(blocks: FloatArray, dofs: IntArray, n_dofs: int) -> sp.csr_matrix:
     """Sum per-pair square blocks ``(n_pairs, 2k, 2k)`` into a ``(n_dofs, n_dofs)`` matrix."""
-    n_p, c, _ = blocks.shape
+    c = blocks.shape[1]
     rows = np.repeat(dofs[:, :, None], c, axis=2)
     cols = np.repeat(dofs[:, None, :], c, axis=1)
     m = sp.csr_matrix((blocks.ravel(), (rows.ravel(), cols.ravel())), shape=(n_dofs, n_dofs))

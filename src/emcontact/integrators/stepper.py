@@ -1,5 +1,4 @@
-"""One time step of any scheme: Newton on the (non-symmetric) saddle-point system, inside an
-active-set loop for the contact rows.
+"""One time step of any scheme: Newton on the saddle-point system inside an active-set loop.
 
 The Newton unknowns are the increment d = q_{n+1} - q_n and the scaled multipliers
 mu = lambda / s, s = mean |diag K|, so that the constraint rows s Phi and the force columns
@@ -148,7 +147,7 @@ class Stepper:
 
     def force_term(self, state: State, q1: FloatArray, lam: FloatArray, t: float,
                    lam_c: FloatArray | None = None) -> FloatArray:  # fmt: skip
-        """r = f_int(q) - f_ext(t) - G(q)^T lambda at one configuration (HHT bookkeeping)."""
+        """Force term r = f_int(q) - f_ext(t) - G(q)^T lambda at one state (HHT bookkeeping)."""
         u = q1 - self._X
         f, _, bad = self.assembler.assemble(ForceMode.ENDPOINT, u, u, False)
         if bad is not None:

@@ -19,6 +19,8 @@ from emcontact.assembly.mass import dof_mass_matrix, node_mass_matrix
 from emcontact.assembly.sparsity import cell_dof_table
 from emcontact.constraints.base import Constraint
 from emcontact.constraints.nodal import NodalConstraint
+from emcontact.contact.mortar_contact_2d import MortarContact2D
+from emcontact.contact.nts_contact_2d import NodeToSegmentContact2D
 from emcontact.elements.geometry import cell_geometry
 from emcontact.errors import MeshError, ScenarioError
 from emcontact.integrators.base import Scheme
@@ -29,8 +31,6 @@ from emcontact.materials.base import MODEL_NEO_HOOKE, MODEL_SVK, lame_parameters
 from emcontact.mesh import generate
 from emcontact.mesh.io import read_mesh
 from emcontact.mesh.mesh import Mesh
-from emcontact.contact.mortar_contact_2d import MortarContact2D
-from emcontact.contact.nts_contact_2d import NodeToSegmentContact2D
 from emcontact.mesh.topology import boundary_facets
 from emcontact.model import BodyModel, ContactBlock, Model
 from emcontact.scenario.schema import (
