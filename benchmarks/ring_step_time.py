@@ -62,13 +62,18 @@ def ring_scenario(n_steps: int) -> dict[str, Any]:
             {
                 "name": "ring",
                 "mesh": {
-                    "generator": "ring", "inner_radius": 9.0, "outer_radius": 10.0,
-                    "cells_around": 32, "cells_through": 2,
-                },  # fmt: skip
+                    "generator": "ring",
+                    "inner_radius": 9.0,
+                    "outer_radius": 10.0,
+                    "cells_around": 32,
+                    "cells_through": 2,
+                },
                 "material": {
-                    "model": "saint_venant_kirchhoff", "youngs_modulus": 100.0,
-                    "poisson_ratio": 0.1, "density": 0.001,
-                },  # fmt: skip
+                    "model": "saint_venant_kirchhoff",
+                    "youngs_modulus": 100.0,
+                    "poisson_ratio": 0.1,
+                    "density": 0.001,
+                },
                 "initial_velocity": [1.0, 0.5],
                 "initial_angular_velocity": 2.0,
             }
@@ -99,8 +104,16 @@ def mkl_threads() -> str:
         from pypardiso.pardiso_wrapper import PyPardisoSolver
 
         return str(int(PyPardisoSolver().libmkl.mkl_get_max_threads()))
-    except Exception:  # noqa: BLE001 - informative only
+    except Exception:  # informative only
         return "n/a"
+
+
+def numba_layer() -> str:
+    """The threading layer numba uses (known once a parallel function has run)."""
+    try:
+        return str(numba.threading_layer())  # type: ignore[attr-defined]
+    except ValueError:
+        return str(getattr(numba.config, "THREADING_LAYER", "default"))
 
 
 def load_average() -> str:
@@ -116,8 +129,7 @@ def machine_lines() -> list[str]:
         usable = os.cpu_count() or 0
     return [
         f"CPU: {cpu_model()} ({os.cpu_count()} logical cores, {usable} usable)",
-        f"threads: numba {numba.get_num_threads()} ({numba.config.THREADING_LAYER} layer), "
-        f"MKL {mkl_threads()}",
+        f"threads: numba {numba.get_num_threads()} ({numba_layer()} layer), MKL {mkl_threads()}",
         f"Python {platform.python_version()}, numpy {np.__version__}, scipy {scipy.__version__}, "
         f"numba {numba.__version__}",
         f"load average (1, 5, 15 min): {load_average()}",
@@ -150,9 +162,8 @@ def stepper_loop(problem: Problem, kind: str, n_steps: int) -> dict[str, Any]:
     """``Stepper.step`` n_steps times from t = 0; per-step times, iterations and split."""
     model, scheme = problem.model, problem.scheme
     solver = make_linear_solver(kind, size_hint=model.n_dofs + model.n_constraint_rows)
-    asm = TimedAssembler(InternalForceAssembler(model))
-    stepper = Stepper(model, scheme, solver, problem.settings.newton,
-                      assembler=asm)  # type: ignore[arg-type]  # fmt: skip
+    asm: Any = TimedAssembler(InternalForceAssembler(model))
+    stepper = Stepper(model, scheme, solver, problem.settings.newton, assembler=asm)
     state = initial_state(model, scheme, stepper)
     st = solver.stats
     out: dict[str, Any] = {k: [] for k in ("step", "it", "asm", "fac", "sol")}
@@ -208,9 +219,11 @@ def main() -> None:
     parser.add_argument("--repeat", type=int, default=3, help="loops per solver and mode")
     parser.add_argument("--warmup", type=int, default=20, help="warm-up steps per solver")
     parser.add_argument(
-        "--solvers", nargs="+", default=None,
+        "--solvers",
+        nargs="+",
+        default=None,
         help="solver choices (default: auto, pardiso if available, superlu)",
-    )  # fmt: skip
+    )
     args = parser.parse_args()
     solvers = args.solvers or ["auto", *(["pardiso"] if pardiso_available() else []), "superlu"]
 
@@ -244,16 +257,19 @@ def main() -> None:
             runs[kind].append(run_loop(problem, kind))
     rows = []
     for kind in active:
-        pooled = {k: [x for lp in loops[kind] for x in lp[k]]
-                  for k in ("step", "it", "asm", "fac", "sol")}  # fmt: skip
+        pooled = {
+            k: [x for lp in loops[kind] for x in lp[k]] for k in ("step", "it", "asm", "fac", "sol")
+        }
         run_steps = [x for r in runs[kind] for x in r["step"]]
         rows.append((kind, loops[kind][0]["backend"], pooled, run_steps, loops[kind], runs[kind]))
 
     print()
     print("Stepper.step loop (ms per step; iterations per step):")
-    hdr = (f"  {'solver':<8} {'backend':<8} {'median':>7} {'mean':>7} {'p90':>7} {'max':>7} "
-           f"{'it mean':>7} {'it min-max':>10} {'assemble':>8} {'factor':>7} {'solve':>7} "
-           f"{'rest':>7}")  # fmt: skip
+    hdr = (
+        f"  {'solver':<8} {'backend':<8} {'median':>7} {'mean':>7} {'p90':>7} {'max':>7} "
+        f"{'it mean':>7} {'it min-max':>10} {'assemble':>8} {'factor':>7} {'solve':>7} "
+        f"{'rest':>7}"
+    )
     print(hdr)
     print("  " + "-" * (len(hdr) - 2))
     for kind, backend, p, _rs, _lp, _r in rows:
@@ -269,15 +285,18 @@ def main() -> None:
     print("  (assemble, factor, solve, rest: means per step; factor includes any analysis)")
     print()
     print("simulation.run (no output; ms per step, including the per-step diagnostics):")
-    hdr2 = f"  {'solver':<8} {'backend':<8} {'median':>7} {'mean':>7} {'p90':>7} {'run total s':>11} {'energy drift':>12}"
+    hdr2 = (
+        f"  {'solver':<8} {'backend':<8} {'median':>7} {'mean':>7} {'p90':>7} "
+        f"{'run total s':>11} {'energy drift':>12}"
+    )
     print(hdr2)
     print("  " + "-" * (len(hdr2) - 2))
-    for kind, backend, _p, rs, _lp, runs in rows:
-        totals = [r["total"] for r in runs]
+    for kind, backend, _p, rs, _lp, kind_runs in rows:
+        totals = [r["total"] for r in kind_runs]
         print(
             f"  {kind:<8} {backend:<8} {1e3 * np.median(rs):7.2f} {1e3 * np.mean(rs):7.2f} "
             f"{1e3 * pct(rs, 90):7.2f} {statistics.median(totals):11.2f} "
-            f"{max(r['drift'] for r in runs):12.1e}"
+            f"{max(r['drift'] for r in kind_runs):12.1e}"
         )
     print("  (run total: median over loops, includes set-up; energy drift: max |E - E0| / |E0|)")
     print()

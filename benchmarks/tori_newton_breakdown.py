@@ -38,6 +38,7 @@ more per factorisation on this model: by default it gets one round and one step.
 from __future__ import annotations
 
 import argparse
+import functools
 import gc
 import os
 import platform
@@ -99,8 +100,16 @@ def mkl_threads() -> str:
         from pypardiso.pardiso_wrapper import PyPardisoSolver
 
         return str(int(PyPardisoSolver().libmkl.mkl_get_max_threads()))
-    except Exception:  # noqa: BLE001 - informative only
+    except Exception:  # informative only
         return "n/a"
+
+
+def numba_layer() -> str:
+    """The threading layer numba uses (known once a parallel function has run)."""
+    try:
+        return str(numba.threading_layer())  # type: ignore[attr-defined]
+    except ValueError:
+        return str(getattr(numba.config, "THREADING_LAYER", "default"))
 
 
 def load_average() -> str:
@@ -116,8 +125,7 @@ def machine_lines() -> list[str]:
         usable = os.cpu_count() or 0
     return [
         f"CPU: {cpu_model()} ({os.cpu_count()} logical cores, {usable} usable)",
-        f"threads: numba {numba.get_num_threads()} ({numba.config.THREADING_LAYER} layer), "
-        f"MKL {mkl_threads()}",
+        f"threads: numba {numba.get_num_threads()} ({numba_layer()} layer), MKL {mkl_threads()}",
         f"Python {platform.python_version()}, numpy {np.__version__}, scipy {scipy.__version__}, "
         f"numba {numba.__version__}",
         f"load average (1, 5, 15 min): {load_average()}",
@@ -162,14 +170,15 @@ def deformed_displacement(model: Model, strain: float) -> np.ndarray:
     return u.ravel()
 
 
-def newton_iterate(model: Model, asm: InternalForceAssembler, u_a: np.ndarray, v: np.ndarray,
-                   dt: float) -> np.ndarray:  # fmt: skip
+def newton_iterate(
+    model: Model, asm: InternalForceAssembler, u_a: np.ndarray, v: np.ndarray, dt: float
+) -> np.ndarray:
     """d = dt v + dt^2/2 a with a = -M_lumped^-1 f_int(u_a): a realistic Newton iterate."""
     f, _, bad = asm.assemble(ForceMode.ENDPOINT, u_a, u_a, False)
     if bad is not None:
         raise SystemExit(f"the deformed state has an inverted cell ({bad}); lower --strain")
     m_lumped = np.asarray(model.mass.sum(axis=1)).ravel()
-    return dt * v - 0.5 * dt**2 * f / m_lumped
+    return np.asarray(dt * v - 0.5 * dt**2 * f / m_lumped)
 
 
 def mass_on_pattern(model: Model, asm: InternalForceAssembler) -> np.ndarray:
@@ -178,7 +187,7 @@ def mass_on_pattern(model: Model, asm: InternalForceAssembler) -> np.ndarray:
     pos = pattern_positions(asm.pattern, m.row, m.col)
     out = np.zeros(asm.pattern.indices.shape[0])
     np.add.at(out, pos, m.data)
-    return out
+    return np.asarray(out)
 
 
 # ---------------------------------------------------------------------------------------------
@@ -193,8 +202,15 @@ class Operations:
     without constraint or contact rows (the tori have none).
     """
 
-    def __init__(self, model: Model, asm: InternalForceAssembler, scheme: Any, state: State,
-                 d: np.ndarray, dt: float) -> None:  # fmt: skip
+    def __init__(
+        self,
+        model: Model,
+        asm: InternalForceAssembler,
+        scheme: Any,
+        state: State,
+        d: np.ndarray,
+        dt: float,
+    ) -> None:
         self.model, self.asm, self.scheme, self.state, self.d = model, asm, scheme, state, d
         self.co = scheme.coefficients(state, dt)
         self.u_a = state.q - model.reference.ravel()
@@ -220,15 +236,27 @@ class Operations:
         self.asm.assemble(ForceMode.DISCRETE_GRADIENT, self.u_a, self.u_b, True)
 
     def _kernels(self, tangent: bool) -> None:
-        asm, ua, ub = self.asm, self.u_a.reshape(-1, self.model.dim), self.u_b.reshape(
-            -1, self.model.dim
+        asm, ua, ub = (
+            self.asm,
+            self.u_a.reshape(-1, self.model.dim),
+            self.u_b.reshape(-1, self.model.dim),
         )
         for k, b in enumerate(self.model.bodies):
             element_forces(
-                int(ForceMode.DISCRETE_GRADIENT), b.material_model, b.lame_lambda,
-                b.shear_modulus, b.cells, b.geometry.dNdX, b.geometry.wdV, ua, ub, tangent,
-                asm._fe[k], asm._ke[k], asm._status[k],
-            )  # fmt: skip
+                int(ForceMode.DISCRETE_GRADIENT),
+                b.material_model,
+                b.lame_lambda,
+                b.shear_modulus,
+                b.cells,
+                b.geometry.dNdX,
+                b.geometry.wdV,
+                ua,
+                ub,
+                tangent,
+                asm._fe[k],
+                asm._ke[k],
+                asm._status[k],
+            )
 
     def kernel(self) -> None:
         self._kernels(True)
@@ -278,8 +306,15 @@ class Operations:
         _ = d1, float(np.linalg.norm(self.dq))
 
 
-CHEAP = ("assemble", "kernel", "kernel_force", "scatter",
-         "stepper_residual", "stepper_matrix", "stepper_update")  # fmt: skip
+CHEAP = (
+    "assemble",
+    "kernel",
+    "kernel_force",
+    "scatter",
+    "stepper_residual",
+    "stepper_matrix",
+    "stepper_update",
+)
 """Operations sampled several times per round (they take milliseconds)."""
 
 
@@ -305,15 +340,24 @@ class TimedAssembler:
 # ---------------------------------------------------------------------------------------------
 
 
-def measure_backend(kind: str, ops: Operations, problem: Any, dt: float, rounds: int,
-                    cheap_per_round: int, n_steps: int, warm_up: bool) -> dict[str, Any]:  # fmt: skip
+def measure_backend(
+    kind: str,
+    ops: Operations,
+    problem: Any,
+    dt: float,
+    rounds: int,
+    cheap_per_round: int,
+    n_steps: int,
+    warm_up: bool,
+) -> dict[str, Any]:
     """Interleaved rounds of (a)-(e), then full steps, with one backend."""
-    solver = make_linear_solver(kind)
+    solver: Any = make_linear_solver(kind)  # the private checks below are timed as well
     A = ops.A
     b = np.random.default_rng(1).standard_normal(A.shape[0])
     res: dict[str, Any] = {"name": solver.name}
-    samples: dict[str, list[float]] = {k: [] for k in (*CHEAP, "analyse", "factor",
-                                                        "factor_copy", "solve", "solve_check")}
+    samples: dict[str, list[float]] = {
+        k: [] for k in (*CHEAP, "analyse", "factor", "factor_copy", "solve", "solve_check")
+    }
     ratios: list[float] = []
 
     def copy_and_checks() -> None:  # what factor() does before the backend's numeric phase
@@ -339,9 +383,11 @@ def measure_backend(kind: str, ops: Operations, problem: Any, dt: float, rounds:
         samples["factor_copy"].append(once(copy_and_checks))
         x = solver.solve(b)
         samples["solve"].append(once(lambda: solver.solve(b)))
-        samples["solve_check"].append(once(lambda: solver._solution_problem(b, x)))
-        ab = sum(med(round_cheap[k]) for k in
-                 ("assemble", "stepper_residual", "stepper_matrix", "stepper_update"))  # fmt: skip
+        samples["solve_check"].append(once(functools.partial(solver._solution_problem, b, x)))
+        ab = sum(
+            med(round_cheap[k])
+            for k in ("assemble", "stepper_residual", "stepper_matrix", "stepper_update")
+        )
         ratios.append(ab / t_fac)
     res.update(samples)
     res["ratio"] = ratios
@@ -350,11 +396,20 @@ def measure_backend(kind: str, ops: Operations, problem: Any, dt: float, rounds:
 
     # (f): full steps; the time inside them spent in assemble, factor and solve is recorded,
     # what remains is the stepper's own work
-    timed_asm = TimedAssembler(ops.asm)
-    stepper = Stepper(ops.model, problem.scheme, solver, problem.settings.newton,
-                      assembler=timed_asm)  # type: ignore[arg-type]  # fmt: skip
-    keys = ("step", "iterations", "step_analyses", "step_factors", "in_assemble", "in_factor",
-            "in_solve", "in_rest")  # fmt: skip
+    timed_asm: Any = TimedAssembler(ops.asm)
+    stepper = Stepper(
+        ops.model, problem.scheme, solver, problem.settings.newton, assembler=timed_asm
+    )
+    keys = (
+        "step",
+        "iterations",
+        "step_analyses",
+        "step_factors",
+        "in_assemble",
+        "in_factor",
+        "in_solve",
+        "in_rest",
+    )
     for k in keys:
         res[k] = []
     st = solver.stats
@@ -420,12 +475,20 @@ def print_table(results: list[dict[str, Any]]) -> None:
     line("    of which input copy + checks", ms("factor_copy"))
     line("(e) solve (solver.solve)", ms("solve"))
     line("    of which residual check", ms("solve_check"))
-    line("samples: cheap parts / (c)-(e)",
-         [f"{len(r['assemble'])} / {len(r['factor'])}" for r in results])  # fmt: skip
+    line(
+        "samples: cheap parts / (c)-(e)",
+        [f"{len(r['assemble'])} / {len(r['factor'])}" for r in results],
+    )
     line("nnz(L+U)", [f"{r['factor_nnz']:.3g}" for r in results])
     line("solve rel. residual", [f"{r['rel_residual']:.1e}" for r in results])
-    line("ratio (a+b)/d, median over rounds",
-         [f"{100 * med(r['ratio']):.0f} %" for r in results])  # fmt: skip
+    line("ratio (a+b)/d, median over rounds", [f"{100 * med(r['ratio']):.0f} %" for r in results])
+    mins = []
+    for r in results:
+        ab = sum(
+            min(r[k]) for k in ("assemble", "stepper_residual", "stepper_matrix", "stepper_update")
+        )
+        mins.append(ab / min(r["factor"]))
+    line("ratio (a+b)/d from the minima", [f"{100 * x:.0f} %" for x in mins])
     line("  target", ["<= 30 %" for _ in results])
     alt = []
     for r in results:
@@ -441,37 +504,47 @@ def print_table(results: list[dict[str, Any]]) -> None:
     line("inside: factor (+ any analysis)", ms("in_factor", False))
     line("inside: solve", ms("in_solve", False))
     line("inside: the rest (stepper's own work)", ms("in_rest", False))
-    line("  the rest per iteration", [
-        f"{1e3 * med(r['in_rest']) / max(1.0, statistics.median(r['iterations'])):.1f}"
-        for r in results
-    ])  # fmt: skip
+    line(
+        "  the rest per iteration",
+        [
+            f"{1e3 * med(r['in_rest']) / max(1.0, statistics.median(r['iterations'])):.1f}"
+            for r in results
+        ],
+    )
     predicted = []
     for r in results:
         n = statistics.median(r["iterations"])
         a, bt, bres = med(r["assemble"]), b_total(r), med(r["stepper_residual"])
         predicted.append(n * (a + bt + med(r["factor"]) + med(r["solve"])) + a + bres)
     line("predicted: n (a+b+d+e) + a + b_residual", [f"{1e3 * p:.1f}" for p in predicted])
-    line("analyses / factorisations per step", [
-        f"{max(r['step_analyses'])} / {statistics.median(r['step_factors']):g}" for r in results
-    ])  # fmt: skip
+    line(
+        "analyses / factorisations per step",
+        [f"{max(r['step_analyses'])} / {statistics.median(r['step_factors']):g}" for r in results],
+    )
     line("steps timed", [f"{len(r['step'])}" for r in results])
 
 
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument(
-        "--backends", nargs="+", default=None,
+        "--backends",
+        nargs="+",
+        default=None,
         help="linear solver backends (default: pardiso if available, then superlu)",
-    )  # fmt: skip
+    )
     parser.add_argument("--rounds", type=int, default=9, help="interleaved rounds of (a)-(e)")
     parser.add_argument(
-        "--slow-rounds", type=int, default=1,
+        "--slow-rounds",
+        type=int,
+        default=1,
         help=f"rounds for {', '.join(SLOW_BACKENDS)} (one factorisation each)",
-    )  # fmt: skip
+    )
     parser.add_argument(
-        "--cheap-samples", type=int, default=27,
+        "--cheap-samples",
+        type=int,
+        default=27,
         help="samples of each cheap part (assembly, overhead) per backend, spread over rounds",
-    )  # fmt: skip
+    )
     parser.add_argument("--steps", type=int, default=5, help="full steps timed per backend")
     parser.add_argument("--slow-steps", type=int, default=1, help="full steps for slow backends")
     parser.add_argument("--strain", type=float, default=0.01, help="size of the deformation")
@@ -514,8 +587,9 @@ def main() -> None:
         f"  numba first calls (compile or cache load): endpoint force {t_warm_end:.1f} s, "
         f"discrete-gradient force + tangent {t_warm_dg:.1f} s"
     )
-    state = State(0, 0.0, model.reference.ravel() + u_a, model.v0.copy(),
-                  np.zeros(model.n_constraint_rows))  # fmt: skip
+    state = State(
+        0, 0.0, model.reference.ravel() + u_a, model.v0.copy(), np.zeros(model.n_constraint_rows)
+    )
     ops = Operations(model, asm, problem.scheme, state, d, dt)
     for k in CHEAP:  # warm every code path once
         getattr(ops, k)()

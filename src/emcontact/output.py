@@ -88,10 +88,16 @@ class RunOutput:
         nominal_step: int,
         every: int,
     ) -> None:
-        """Write the history row; fields every ``every`` nominal steps."""
+        """Write the history row; fields every ``every`` nominal steps (``nominal_step`` < 0: a
+        piece of a cut step that ends before the nominal step time)."""
         assert self._history is not None
         self._history.write(row)
-        if every > 0 and nominal_step % every == 0 and nominal_step != self._last_field_step:
+        if (
+            every > 0
+            and nominal_step > 0
+            and nominal_step % every == 0
+            and nominal_step != self._last_field_step
+        ):
             self.write_fields(model, state)
             self._last_field_step = nominal_step
 

@@ -8,7 +8,7 @@ An unconverged or non-finite step is never accepted.
 from __future__ import annotations
 
 import time as _time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -36,7 +36,7 @@ class RunSettings:
     Attributes:
         time_step: Nominal step dt (> 0).
         end_time: Final time (>= 0); the last step is shortened to land on it.
-        output_every: Steps between field outputs (0: none).
+        output_every: Steps between field outputs (0: only the first and the last).
         newton: Newton stopping rule and step-cut bound.
         linear_solver: Linear solver backend name (``auto``, ``pardiso``, ``superlu``).
         contact_tolerance: Relative gap tolerance of the KKT check (times the model size).
@@ -156,20 +156,26 @@ def _row(
 
 def _advance(
     stepper: Stepper, state: State, dt: float, max_cuts: int, level: int = 0
-) -> list[tuple[State, StepReport, float, int]]:
-    """Advance by dt, halving (recursively, at most ``max_cuts`` levels) on failure."""
+) -> Iterator[tuple[State, StepReport, float, int]]:
+    """Advance by dt, halving (recursively, at most ``max_cuts`` levels) on failure.
+
+    Yields every accepted piece as soon as it is accepted, so that a later failure keeps it.
+    """
     try:
         new, rep = stepper.step(state, dt)
-        return [(new, rep, dt, level)]
     except StepFailedError as exc:
         if level >= max_cuts:
             raise ConvergenceError(
                 f"step from t = {state.t:.6g} failed after {level} step cuts "
                 f"(dt = {dt:.3e}): {exc.reason}"
             ) from exc
-        first = _advance(stepper, state, 0.5 * dt, max_cuts, level + 1)
-        second = _advance(stepper, first[-1][0], 0.5 * dt, max_cuts, level + 1)
-        return first + second
+        last = state
+        for piece in _advance(stepper, state, 0.5 * dt, max_cuts, level + 1):
+            last = piece[0]
+            yield piece
+        yield from _advance(stepper, last, 0.5 * dt, max_cuts, level + 1)
+        return
+    yield new, rep, dt, level
 
 
 def run(
@@ -193,8 +199,11 @@ def run(
         with ``completed = False`` and the reason in ``message``; everything up to the last
         accepted step is kept (and written).
     """
+    # Newton checks its own residual, so the solver's residual check is not repeated here
     solver = make_linear_solver(
-        settings.linear_solver, size_hint=model.n_dofs + model.n_constraint_rows
+        settings.linear_solver,
+        size_hint=model.n_dofs + model.n_constraint_rows,
+        residual_tol=None,
     )
     stepper = Stepper(
         model, scheme, solver, settings.newton,
@@ -224,16 +233,18 @@ def run(
     try:
         for k in range(n_steps):
             t_target = min((k + 1) * dt, end)
-            for new, rep, h, cuts in _advance(
-                stepper, state, t_target - state.t, settings.newton.max_step_cuts
-            ):
+            pieces = _advance(stepper, state, t_target - state.t, settings.newton.max_step_cuts)
+            for new, rep, h, cuts in pieces:
                 state = new
                 work += rep.work
                 c = conserved_quantities(model, asm, state)
                 row = _row(model, state, c, h, work, rep, cuts)
                 rows.append(row)
                 if output is not None:
-                    output.step(model, asm, state, row, k + 1, settings.output_every)
+                    # fields only at the nominal step times (after the last piece of a cut step)
+                    at_target = abs(state.t - t_target) <= 1e-9 * dt
+                    nominal = k + 1 if at_target else -1
+                    output.step(model, asm, state, row, nominal, settings.output_every)
                 if progress is not None:
                     drift = (c.total_energy - work - c0.total_energy) / e0
                     progress(

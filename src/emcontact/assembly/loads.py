@@ -3,7 +3,8 @@
 A traction t (force per unit reference area; per unit length and thickness in 2D) on a facet
 set gives the nodal forces f_a = int_{Gamma_0} N_a t dA. The loads are dead (fixed direction and
 reference area), so they derive from the linear potential V_ext = -f . q, whose midpoint
-gradient is exact: the energy-momentum step stays conservative for H + V_ext.
+gradient is exact: the energy-momentum step balances H against the work f(t_{n+1/2}) . dq
+(the history's ``external_work``), and conserves H + V_ext once the load no longer changes.
 """
 
 from __future__ import annotations

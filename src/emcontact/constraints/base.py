@@ -5,8 +5,9 @@ Jacobian G(q_{n+1}) in those rows, and the force -F^T lambda to the momentum bal
 matrix F depends on the scheme, chosen by :class:`~emcontact.assembly.internal_force.ForceMode`:
 
 * ``DISCRETE_GRADIENT``: a discrete gradient Gbar(q_n, q_{n+1}) with
-  Gbar (q_{n+1} - q_n) = Phi(q_{n+1}) - Phi(q_n), zero net force and zero torque about
-  q_{n+1/2} (exact energy and momenta);
+  Gbar (q_{n+1} - q_n) = Phi(q_{n+1}) - Phi(q_n) (exact energy balance); for constraints that
+  are invariant under rigid motions (contact) it also has zero net force and zero torque about
+  q_{n+1/2} (exact momenta). Supports are not invariant: their reactions change the momenta;
 * ``MIDPOINT``: G(q_{n+1/2});
 * ``ENDPOINT``: G(q_{n+1}).
 

@@ -11,8 +11,9 @@ v_{n+1} = (2/dt)(q_{n+1} - q_n) - v_n.
 
 * Energy-momentum: f_int is the discrete gradient int B(q_{n+1/2})^T S_algo dV (Simo-Tarnow for
   SVK, Gonzalez for general W) and F = Gbar, a discrete gradient of Phi. Energy, linear and
-  angular momentum are conserved exactly (to the Newton tolerance) for any dt, in the absence of
-  loads and with constraints satisfied at t_n and t_{n+1}.
+  angular momentum are conserved exactly (to the Newton tolerance) for any dt when there are no
+  loads, supports or prescribed motions and every active constraint holds at t_n and t_{n+1}
+  (otherwise the history's external_work and impact_energy_loss account for the difference).
 * Implicit midpoint: f_int = f(q_{n+1/2}) and F = G(q_{n+1/2}). Momenta are conserved, the
   energy is not (for non-quadratic energies).
 """

@@ -1,7 +1,7 @@
 """One time step of any scheme: Newton on the saddle-point system inside an active-set loop.
 
 The Newton unknowns are the increment d = q_{n+1} - q_n and the scaled multipliers
-mu = lambda / s, s = mean |diag K|, so that the constraint rows s Phi and the force columns
+mu = lambda / s, s = mean |diagonal| of the top-left block below, so that the constraint rows s Phi and the force columns
 -w s F^T have the size of the stiffness:
 
     [ c_M M + w (K_int - d(F^T lambda)/dq)   -w s F^T ] [dd ]     [ R   ]
@@ -110,7 +110,7 @@ class Stepper:
     # -- pieces ---------------------------------------------------------------------------
     def _constraint_terms(
         self, q_n: FloatArray, q1: FloatArray, lam: FloatArray, lam_c: FloatArray,
-        active: BoolArray, t1: float,
+        active: BoolArray, t1: float, want_tangent: bool = True,
     ) -> tuple[FloatArray, FloatArray, FloatArray, list[sp.csr_matrix], list[sp.csr_matrix],
                list[sp.csr_matrix]]:  # fmt: skip
         """Forces F^T lambda (bilateral, contact), Phi of the enforced rows, F, G, tangents."""
@@ -125,7 +125,7 @@ class Stepper:
             phis.append(c.values(q1, t1))
             Fs.append(F)
             Gs.append(c.jacobian(q1, t1))
-            T = c.force_tangent(q_n, q1, lk, mode)
+            T = c.force_tangent(q_n, q1, lk, mode) if want_tangent else None
             if T is not None:
                 Ts.append(T)
         for sl, blk in zip(self._contact_slices(), self.model.contacts, strict=True):
@@ -138,8 +138,9 @@ class Stepper:
             f_k += F.T @ lk
             phis.append(c.values(q1)[act])
             Fs.append(F[act])
-            Gs.append(c.jacobian(q1)[act])
-            T = c.force_tangent(q_n, q1, lk, mode)
+            if want_tangent:
+                Gs.append(c.jacobian(q1)[act])
+            T = c.force_tangent(q_n, q1, lk, mode) if want_tangent else None
             if T is not None:
                 Ts.append(T)
         phi = np.concatenate(phis) if phis else np.zeros(0)
@@ -180,13 +181,18 @@ class Stepper:
         R_prev = np.inf
         R_prev_stalled_ok = False
         it = 0
+        # the last evaluation of a converging iteration needs no tangent: once the increment is
+        # small, evaluate the residual alone first and assemble the tangent only if needed
+        want_tangent = True
         while True:
             q1 = state.q + d
-            f_int, K, bad = self.assembler.assemble(sch.force_mode, u_n, u_n + d, True)
+            f_int, K, bad = self.assembler.assemble(sch.force_mode, u_n, u_n + d, want_tangent)
             if bad is not None:
                 raise StepFailedError(f"inverted element in body {bad.body!r}, cell {bad.cell}")
             inertia = co.c_mass * (self.model.mass @ (d - co.d_hat)) if co.c_mass else 0.0
-            f_b, f_k, phi, Fs, Gs, Ts = self._constraint_terms(state.q, q1, lam, lam_c, active, t1)
+            f_b, f_k, phi, Fs, Gs, Ts = self._constraint_terms(
+                state.q, q1, lam, lam_c, active, t1, want_tangent
+            )
             R = inertia + co.w_new * (f_int - f_ext - f_b - f_k)
             if r_old is not None:
                 R = R + co.w_old * r_old
@@ -215,6 +221,9 @@ class Stepper:
             stalled = it >= 2 and R_norm >= 0.5 * R_prev and R_prev_stalled_ok
             if (res_ok or stalled) and phi_ok and inc_ok:
                 break
+            if not want_tangent:
+                want_tangent = True
+                continue
             R_prev_stalled_ok = dq_norm <= opts.increment_tolerance * self._L
             R_prev = R_norm
             if it >= opts.max_iterations:
@@ -251,6 +260,7 @@ class Stepper:
                 lam_c[active] += scale * dx[n + m_b :]
             dq_norm = float(np.linalg.norm(dq))
             it += 1
+            want_tangent = dq_norm > 1e3 * opts.increment_tolerance * self._L
         work = float((f_ext + f_b) @ d)
         return _Solution(d, lam, lam_c, it, R_norm, f_ref, phi_norm, work)
 

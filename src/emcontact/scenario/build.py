@@ -254,6 +254,15 @@ def build_model(scenario: Scenario) -> Model:
             f[sl] = f_local
             loads.append(DeadLoad(f.ravel(), tr.ramp_time, f"{spec.name}.{tr.facet_set}"))
     constraints = _nodal_constraints(bodies, dim, X)
+    v_flat = v0.ravel()
+    for c in constraints:
+        # constrained dofs start with the velocity of their constraint: zero where held, the
+        # ramp rate where a motion is prescribed (a ramp of length 0 is a jump at t = 0)
+        assert isinstance(c, NodalConstraint)
+        rate = np.divide(
+            c.displacement, c.ramp_time, out=np.zeros_like(c.displacement), where=c.ramp_time > 0
+        )
+        v_flat[c.dofs] = rate
     L = float(np.linalg.norm(X.max(axis=0) - X.min(axis=0)))
     contacts = _contact_blocks(scenario.contacts, {b.name: b for _, b in bodies}, X, L)
     return Model(
@@ -264,7 +273,7 @@ def build_model(scenario: Scenario) -> Model:
         constraints=tuple(constraints),
         loads=tuple(loads),
         q0=X.ravel().copy(),
-        v0=v0.ravel(),
+        v0=v_flat,
         contacts=contacts,
     )
 

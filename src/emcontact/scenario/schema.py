@@ -286,7 +286,7 @@ class SimulationSpec:
         integrator: Time integration scheme.
         time_step: Step size, > 0.
         end_time: Final time, >= 0 (the run starts at t = 0).
-        output_every: Write a frame every this many steps (0: none but the last).
+        output_every: Write a frame every this many steps (0: only the first and the last).
         mass: Consistent or lumped mass matrix.
         hht_alpha: HHT-alpha parameter in [-1/3, 0] (used by ``integrator = "hht"``).
         description: Free text (a top-level ``description`` in TOML lands here).
