@@ -88,8 +88,10 @@ class RunOutput:
         nominal_step: int,
         every: int,
     ) -> None:
-        """Write the history row; fields every ``every`` nominal steps (``nominal_step`` < 0: a
-        piece of a cut step that ends before the nominal step time)."""
+        """Write the history row; fields every ``every`` nominal steps.
+
+        ``nominal_step`` < 0 marks a piece of a cut step that ends before the nominal time.
+        """
         assert self._history is not None
         self._history.write(row)
         if (

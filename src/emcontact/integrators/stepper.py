@@ -1,8 +1,8 @@
 """One time step of any scheme: Newton on the saddle-point system inside an active-set loop.
 
 The Newton unknowns are the increment d = q_{n+1} - q_n and the scaled multipliers
-mu = lambda / s, s = mean |diagonal| of the top-left block below, so that the constraint rows s Phi and the force columns
--w s F^T have the size of the stiffness:
+mu = lambda / s, s = mean |diagonal| of the top-left block below, so that the constraint
+rows s Phi and the force columns -w s F^T have the size of the stiffness:
 
     [ c_M M + w (K_int - d(F^T lambda)/dq)   -w s F^T ] [dd ]     [ R   ]
     [ s G(q_{n+1})                              0     ] [dmu] = - [ s Phi ].
