@@ -73,6 +73,11 @@ class Stepper:
         self._mass_data = np.zeros(self.assembler.pattern.indices.shape[0])
         np.add.at(self._mass_data, pos, m.data)
         self._abs_mass = abs(model.mass)
+        # stiffness scale for the rounding floor of f_int: positions carry eps |u| each
+        u0 = np.zeros(model.n_dofs)
+        _, K0, _ = self.assembler.assemble(ForceMode.ENDPOINT, u0, u0, True)
+        assert K0 is not None
+        self._k_scale = float(np.abs(K0.diagonal()).max(initial=0.0)) * np.sqrt(model.n_dofs)
         self._mass_lu: spla.SuperLU | None = None
         self._X = model.reference.ravel()
         self._L = max(model.length_scale(), 1e-300)
@@ -208,14 +213,17 @@ class Stepper:
             m = phi.shape[0]
             phi_norm = float(np.linalg.norm(phi)) if m else 0.0
             # R cannot be resolved below the rounding error of its own evaluation: with
-            # c_M ~ 1/dt^2 the inertia term is a difference of terms of size c_M |M| |d|
+            # c_M ~ 1/dt^2 the inertia term is a difference of terms of size c_M |M| |d|, and
+            # f_int carries about |K| eps |u| from the rounding of the nodal positions
             noise = _ROUNDING * (
                 co.c_mass * float(np.linalg.norm(self._abs_mass @ (np.abs(d) + np.abs(co.d_hat))))
                 + f_ref
+                + co.w_new * self._k_scale * float(np.abs(u_n + d).max(initial=0.0))
             )
             res_ok = R_norm <= max(opts.residual_tolerance * f_ref, noise)
             phi_ok = phi_norm <= opts.increment_tolerance * self._L
-            inc_ok = dq_norm <= opts.increment_tolerance * self._L or (it == 0 and R_norm == 0.0)
+            # the predictor itself counts as converged when R is at rounding level there
+            inc_ok = dq_norm <= opts.increment_tolerance * self._L or (it == 0 and R_norm <= noise)
             # at the floating-point floor (positions carry eps |x|) R stops decreasing while
             # the increments are already below tolerance: that iterate is converged
             stalled = it >= 2 and R_norm >= 0.5 * R_prev and R_prev_stalled_ok

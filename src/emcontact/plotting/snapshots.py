@@ -29,6 +29,8 @@ _MARK_FRAMES = 40
 #: Size of the picture (inches): width, and the largest height of a tall one.
 _AXES_WIDTH = 6.5
 _AXES_MAX_HEIGHT = 8.0
+#: Range of height / width of the picture; the data limits are widened to stay inside it.
+_ASPECT_RANGE = (0.25, 2.5)
 
 
 def boundary_loops(facets: ArrayLike) -> list[IntArray]:
@@ -172,6 +174,39 @@ def _colormap(cmap: str | Colormap | None) -> Colormap:
     return ListedColormap(colormaps["plasma"](np.linspace(0.85, 0.0, 256)), name="strobe")
 
 
+def _bounds(pts: FloatArray) -> tuple[float, float, float, float] | None:
+    """Padded ``(x0, x1, y0, y1)`` around the finite points, the aspect kept readable.
+
+    A picture much wider than tall (or the reverse) is widened in its short direction, up to
+    the aspect ratios in ``_ASPECT_RANGE``, so that neither side shrinks to a sliver.
+    """
+    pts = pts[np.all(np.isfinite(pts), axis=1)]
+    if pts.size == 0:
+        return None
+    lo, hi = pts.min(axis=0), pts.max(axis=0)
+    span = float(np.max(hi - lo))
+    pad = 0.05 * span if span > 0.0 else max(1.0, float(np.max(np.abs(pts))))
+    x0, x1 = float(lo[0]) - pad, float(hi[0]) + pad
+    y0, y1 = float(lo[1]) - pad, float(hi[1]) + pad
+    low, high = _ASPECT_RANGE
+    w, h = x1 - x0, y1 - y0
+    if h < low * w:
+        grow = 0.5 * (low * w - h)
+        y0, y1 = y0 - grow, y1 + grow
+    elif h > high * w:
+        grow = 0.5 * (h / high - w)
+        x0, x1 = x0 - grow, x1 + grow
+    return x0, x1, y0, y1
+
+
+def _save_tight(fig: Figure, path: str | os.PathLike[str]) -> Path:
+    out = Path(path)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    # the margins are generous; the tight box crops them to the labels
+    fig.savefig(out, dpi=DPI, bbox_inches="tight", pad_inches=0.1)
+    return out
+
+
 def _picture_axes(aspect: float) -> tuple[Figure, Axes, Axes]:
     """A figure whose axes box has the picture's aspect, with the colour bar beside it.
 
@@ -182,8 +217,7 @@ def _picture_axes(aspect: float) -> tuple[Figure, Axes, Axes]:
     height = width * aspect
     if height > _AXES_MAX_HEIGHT:  # a tall picture: limit the height, narrow the axes
         height = _AXES_MAX_HEIGHT
-        width = max(height / aspect, 2.5)
-    height = max(height, 1.5)
+        width = height / aspect
     left, right, bottom, top = 1.0, 1.3, 0.7, 0.5  # inches; cropped when saving
     bar_gap, bar_width = 0.12, 0.18
     fig_w, fig_h = left + width + right, bottom + height + top
@@ -213,7 +247,9 @@ def plot_snapshots(
     marked); earlier frames are drawn thinner and fainter than later ones, so the picture
     reads like a stroboscopic photograph. With ``fill``, the region enclosed by the closed
     outlines (the bodies, holes left open) is tinted lightly in the frame colour. The axes have
-    equal aspect.
+    equal aspect, the image is sized to the picture (a very elongated one is given room in
+    its short direction). When all frames share one time, the colour bar is replaced by a
+    note of that time.
 
     Args:
         frames: ``(time, positions)`` per frame, in drawing order (usually by time);
@@ -234,8 +270,9 @@ def plot_snapshots(
         ``path`` as a :class:`~pathlib.Path`.
 
     Raises:
-        ValueError: No frames or no outlines, positions of the wrong shape, an outline with a
-            node index out of range or fewer than 2 nodes, or ``closed`` of the wrong length.
+        ValueError: No frames or no outlines, a non-finite time, positions of the wrong
+            shape, an outline with a node index out of range or fewer than 2 nodes, or
+            ``closed`` of the wrong length.
     """
     if len(frames) == 0:
         raise ValueError("no frames to draw")
@@ -247,6 +284,8 @@ def plot_snapshots(
             raise ValueError(f"outline {k} has {line.size} node(s); at least 2 are needed")
     flags = _closed_flags(closed, len(lines))
     times = np.array([float(t) for t, _ in frames])
+    if not np.all(np.isfinite(times)):
+        raise ValueError("frame times must be finite")
     positions = [_positions(i, x) for i, (_, x) in enumerate(frames)]
     top = max(int(line.max()) for line in lines)
     low = min(int(line.min()) for line in lines)
@@ -257,31 +296,24 @@ def plot_snapshots(
             )
 
     colormap = _colormap(cmap)
-    t_lo, t_hi = float(np.nanmin(times)), float(np.nanmax(times))
-    if not t_hi > t_lo:
-        t_lo, t_hi = t_lo - 0.5, t_hi + 0.5
-    norm = Normalize(vmin=t_lo, vmax=t_hi)
+    t_lo, t_hi = float(times.min()), float(times.max())
+    single_time = not t_hi > t_lo
+    norm = Normalize(vmin=t_lo, vmax=t_hi if not single_time else t_lo + 1.0)
     n = len(frames)
     # order of drawing: 0 for the first frame, 1 for the last
     rank = np.linspace(0.0, 1.0, n) if n > 1 else np.ones(1)
+    # earlier fills fainter, and fainter still the more frames overlap
+    fill_alpha = min(0.12, 1.0 / n) * (0.5 + 0.5 * rank)
 
     loops = [line for line, c in zip(lines, flags, strict=True) if c and line.size >= 3]
     reverse = _fill_orientation(loops, positions[0]) if fill and loops else []
 
     used = np.unique(np.concatenate(lines))
-    pts = np.concatenate([x[used] for x in positions])
-    pts = pts[np.all(np.isfinite(pts), axis=1)]
-    bounds: tuple[float, float, float, float] | None = None
-    aspect = 0.75
-    if pts.size:
-        lo, hi = pts.min(axis=0), pts.max(axis=0)
-        span = float(np.max(hi - lo))
-        pad = 0.05 * span if span > 0.0 else max(1.0, float(np.max(np.abs(pts))))
-        bounds = (float(lo[0]) - pad, float(hi[0]) + pad, float(lo[1]) - pad, float(hi[1]) + pad)
-        aspect = (bounds[3] - bounds[2]) / (bounds[1] - bounds[0])
+    bounds = _bounds(np.concatenate([x[used] for x in positions]))
+    aspect = 0.75 if bounds is None else (bounds[3] - bounds[2]) / (bounds[1] - bounds[0])
     fig, ax, cax = _picture_axes(aspect)
     for i, (t, x) in enumerate(zip(times, positions, strict=True)):
-        colour = colormap(norm(t))
+        colour = colormap(1.0 if single_time else norm(t))
         last = i == n - 1
         segments = [
             x[np.append(line, line[0])] if c else x[line]
@@ -307,7 +339,7 @@ def plot_snapshots(
                         compound,
                         facecolor=colour,
                         edgecolor="none",
-                        alpha=0.22 if last else 0.06 + 0.06 * rank[i],
+                        alpha=0.22 if last else fill_alpha[i],
                         zorder=1.0 + i / n,
                     )
                 )
@@ -323,6 +355,19 @@ def plot_snapshots(
     if title:
         ax.set_title(title)
 
+    if single_time:  # nothing to map: say the time instead
+        cax.remove()
+        ax.text(
+            0.99,
+            0.98,
+            f"time = {t_lo:.6g}",
+            transform=ax.transAxes,
+            ha="right",
+            va="top",
+            fontsize=9,
+            bbox={"boxstyle": "round", "facecolor": "white", "alpha": 0.8, "edgecolor": "0.7"},
+        )
+        return _save_tight(fig, path)
     bar = fig.colorbar(ScalarMappable(norm=norm, cmap=colormap), cax=cax)
     bar.set_label("time")
     if n <= _MARK_FRAMES:
@@ -331,11 +376,7 @@ def plot_snapshots(
                 bar.ax.axhline(float(t), color="white", linewidth=1.6)
                 bar.ax.axhline(float(t), color="black", linewidth=0.7)
     bar.ax.ticklabel_format(axis="y", useOffset=False)
-    out = Path(path)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    # the margins are generous; the tight box crops them to the labels
-    fig.savefig(out, dpi=DPI, bbox_inches="tight", pad_inches=0.1)
-    return out
+    return _save_tight(fig, path)
 
 
 __all__ = ["boundary_loops", "plot_snapshots"]

@@ -14,7 +14,8 @@ class NewtonOptions:
     * ||R|| <= residual_tolerance * F_ref, with F_ref the largest norm among the terms that
       balance in R (inertia, internal, external and constraint forces), and
     * ||Phi|| <= increment_tolerance * L and the last increment ||dq|| <= increment_tolerance * L,
-      with L the diagonal of the model's reference bounding box.
+      with L the diagonal of the model's reference bounding box. The increment test also passes
+      for the predictor itself when ||R|| is at rounding level there.
 
     The residual test passes too when ||R|| is below the rounding error of its own evaluation
     (about 100 eps times the size of the terms that cancel in it), or when ||R|| has stopped
