@@ -242,6 +242,11 @@ def _hertz_meshes(folder: Path) -> tuple[Path, Path, float]:
 
 
 def test_hertz_cylinder_on_block(tmp_path: Path) -> None:
+    """Plane-strain Hertz contact of a cylinder (radius R) on a block, both neo-Hookean with
+    E = 1, nu = 0.3: a = sqrt(4 P R / (pi E*)), 1/E* = 2 (1 - nu^2) / E, p0 = 2 P / (pi a).
+    The hole moves down by DELTA (a / R ~ 0.14, peak strain ~ 4 %); the load P is the reaction
+    at the hole. The meshes are graded towards the contact so that a spans ~ 11 nonmortar
+    node spacings at ~ 27k dofs."""
     ring_file, block_file, h = _hertz_meshes(tmp_path)
     mat = {"model": "neo_hookean", "youngs_modulus": E_HERTZ, "poisson_ratio": NU_HERTZ,
            "density": 1.0}  # fmt: skip
@@ -268,7 +273,7 @@ def test_hertz_cylinder_on_block(tmp_path: Path) -> None:
     lam = res.final_state.contact_lam
     active = res.final_state.contact_active
     p = c.pressures(q, lam)
-    x = q.reshape(-1, 2)[c.row_nodes, 0]
+    x, y = q.reshape(-1, 2)[c.row_nodes].T
 
     # load per unit thickness: the reaction at the hole, and the contact force on the cylinder
     P = -_reaction(model, res, "cylinder", "inner")[1]
@@ -283,7 +288,7 @@ def test_hertz_cylinder_on_block(tmp_path: Path) -> None:
     c0, c1 = np.linalg.lstsq(np.column_stack([np.ones(xl.size), xl**2]), pl**2, rcond=None)[0]
     a_fit = float(np.sqrt(-c0 / c1))
     x_in = float(np.abs(xl).max())  # outermost loaded node ...
-    x_out = float(np.abs(x[~loaded & (np.abs(x) < 0.5 * R)]).min())  # ... first unloaded one
+    x_out = float(np.abs(x[~loaded & (y < 0.5 * R)]).min())  # ... and first unloaded one
     p_max = float(pl.max())
 
     # Hertz, plane strain, two elastic bodies (here of one material)
@@ -291,6 +296,8 @@ def test_hertz_cylinder_on_block(tmp_path: Path) -> None:
     a_hertz = float(np.sqrt(4.0 * P * R / (np.pi * e_star)))
     p0_hertz = 2.0 * P / (np.pi * a_hertz)
     order = np.argsort(xl)
+    p_hertz = p0_hertz * np.sqrt(np.clip(1.0 - (xl / a_hertz) ** 2, 0.0, None))
+    rms = float(np.sqrt(np.mean((pl - p_hertz) ** 2)) / p0_hertz)
     print(
         f"\nHertz cylinder on block ({model.n_dofs} dofs, {elapsed:.1f} s): P = {P:.6g}, "
         f"{loaded.sum()} loaded nonmortar nodes (spacing h = {h:.4g}), "
@@ -302,10 +309,11 @@ def test_hertz_cylinder_on_block(tmp_path: Path) -> None:
         f"and {x_out:.4f}\n"
         f"  peak pressure: p_max = {p_max:.5f}, fitted p0 = {np.sqrt(c0):.5f}, "
         f"2P/(pi a_Hertz) = {p0_hertz:.5f} ({p_max / p0_hertz - 1.0:+.2%}), "
-        f"2P/(pi a_fit) = {2.0 * P / (np.pi * a_fit):.5f}"
+        f"2P/(pi a_fit) = {2.0 * P / (np.pi * a_fit):.5f}; RMS of p - p_Hertz(x) over the "
+        f"loaded nodes {rms:.2%} of p0"
     )
     assert a_hertz >= 8.0 * h  # the contact zone is resolved
     assert np.allclose(pl[order], pl[order][::-1], rtol=1e-6)  # symmetric about x = 0
     assert a_fit == pytest.approx(a_hertz, rel=0.05)
-    assert x_in <= a_hertz <= x_out + h
+    assert x_in <= a_hertz <= x_out + h  # the edge is resolved to one node spacing
     assert p_max == pytest.approx(p0_hertz, rel=0.05)

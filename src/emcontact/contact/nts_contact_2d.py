@@ -18,6 +18,7 @@ from emcontact.assembly.internal_force import ForceMode
 from emcontact.contact.nts import (
     _hessian,
     nts_constraints,
+    nts_convective_coordinates,
     nts_discrete_gradients,
     nts_gaps,
     nts_gradients,
@@ -25,6 +26,12 @@ from emcontact.contact.nts import (
 from emcontact.contact.nts_selection import closest_segments
 from emcontact.contact.pair_assembly import pair_dofs, rows_matrix, rows_sum, square_matrix
 from emcontact.contact.pairs import gather_pair_coordinates, nts_pair_nodes
+from emcontact.contact.search import candidate_segment_pairs
+
+
+XI_HYSTERESIS = 0.1
+"""How far (a fraction of its length) a node may slide past its segment's end before the
+segment is chosen again."""
 
 
 class NodeToSegmentContact2D:
@@ -35,6 +42,8 @@ class NodeToSegmentContact2D:
         slave_segments: Slave facets (their nodes are the slave nodes). *Shape:* ``(n_s, 2)``.
         master_segments: Master facets, outward oriented. *Shape:* ``(n_m, 2)``.
         n_dofs: Size of the global dof vector.
+        margin: Search distance: only master segments whose inflated box holds the node count
+            (so that the far side of a closed master surface is never chosen).
         length_scale: Model length scale (for tolerances).
         thickness: Out-of-plane thickness of the slave body.
         reference: Reference coordinates (tributary lengths for pressures). *Shape:* ``(n, 2)``.
@@ -46,6 +55,7 @@ class NodeToSegmentContact2D:
         slave_segments: IntArray,
         master_segments: IntArray,
         n_dofs: int,
+        margin: float,
         length_scale: float,
         thickness: float,
         reference: FloatArray,
@@ -56,6 +66,7 @@ class NodeToSegmentContact2D:
         self._m = np.ascontiguousarray(master_segments, dtype=np.int64)
         self._rows = np.unique(s)
         self._n_dofs = n_dofs
+        self._margin = float(margin)
         self._L = float(length_scale)
         self._thickness = float(thickness)
         row_of = np.full(n_dofs // 2, -1, dtype=np.int64)
@@ -74,16 +85,27 @@ class NodeToSegmentContact2D:
 
     def _select(self, q: FloatArray) -> IntArray:
         x = q.reshape(-1, 2)
-        return closest_segments(x[self._rows], x[self._m])
+        xs, segs = x[self._rows], x[self._m]
+        near = candidate_segment_pairs(xs[:, None, :], segs, self._margin)
+        return closest_segments(xs, segs, near)
 
     def begin_step(self, q_n: FloatArray, q_guess: FloatArray) -> None:
         """Master segment of every slave node, chosen at the guess of q_{n+1}."""
         self._set_selection(self._select(q_guess))
 
     def covers(self, q_1: FloatArray) -> bool:
-        """False if a node penetrates at q_1 a segment other than the one it was given."""
+        """False if a node left its segment at q_1 and penetrates another one.
+
+        A node counts as having left its segment only beyond ``XI_HYSTERESIS`` of the segment
+        length past an end. At a concave master vertex no state puts a node on one segment
+        without it penetrating the neighbour slightly; switching there at once would cycle.
+        """
         now = self._select(q_1)
-        changed = np.flatnonzero(now != self._seg)
+        xi = np.full(self.n_rows, 0.5)
+        if self._nodes.shape[0]:
+            xi[self._pair_rows[:, 0]] = nts_convective_coordinates(self._local(q_1))
+        left = (xi < -XI_HYSTERESIS) | (xi > 1.0 + XI_HYSTERESIS) | (self._seg < 0)
+        changed = np.flatnonzero((now != self._seg) & left)
         if changed.size == 0:
             return True
         nodes, _ = nts_pair_nodes(self._rows[changed], self._m, now[changed])

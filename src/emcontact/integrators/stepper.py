@@ -277,31 +277,39 @@ class Stepper:
         self, q1: FloatArray, v1: FloatArray, lam_c: FloatArray, phi_n: FloatArray,
         active: BoolArray,
     ) -> tuple[FloatArray, float]:  # fmt: skip
-        """Velocity update v += alpha M^-1 w with w = sum_{A new} lambda_A grad Phi_A(q_{n+1}).
+        """Velocity update v += alpha M^-1 w, w = sum_A lambda_A Phi_A(q_n) grad Phi_A(q_{n+1}).
 
-        alpha >= 0 closes the energy balance: 1/2 (v + alpha u)^T M (v + alpha u) =
-        1/2 v^T M v + loss, u = M^-1 w. w has no net force and no torque about q_{n+1}
-        (invariance of Phi), so both momenta are unchanged; positions are not touched, so the
-        gaps at t_{n+1} stay closed.
+        The step changes the energy by -loss, loss = sum_A lambda_A Phi_A(q_n) over the active
+        rows: loss > 0 for rows that enter contact with a gap at t_n (impact), and loss of
+        either sign where a node-to-segment row changed its segment. alpha closes the energy
+        balance, 1/2 (v + alpha u)^T M (v + alpha u) = 1/2 v^T M v + loss with u = M^-1 w; of
+        the two roots the one of smaller magnitude is taken (none exists if the kinetic energy
+        along u cannot give up -loss; then nothing is changed). w is a combination of constraint
+        gradients at q_{n+1}, which have no net force and no torque about q_{n+1} (invariance of
+        Phi), so both momenta are unchanged; positions are not touched, so the gaps at t_{n+1}
+        stay closed.
         """
         restored = 0.0
         for sl, blk in zip(self._contact_slices(), self.model.contacts, strict=True):
             if not blk.energy_consistent:
                 continue
             act = active[sl]
-            loss = float(lam_c[sl][act] @ phi_n[sl][act])
-            new = act & (phi_n[sl] > 0.0) & (lam_c[sl] > 0.0)
-            if loss <= 0.0 or not new.any():
+            weight = np.where(act, lam_c[sl] * phi_n[sl], 0.0)
+            loss = float(weight.sum())
+            rows = np.flatnonzero(weight != 0.0)
+            if loss == 0.0 or rows.size == 0:
                 continue
-            w = blk.constraint.jacobian(q1)[new].T @ lam_c[sl][new]
+            w = blk.constraint.jacobian(q1)[rows].T @ (weight[rows] * np.sign(loss))
             if self._mass_lu is None:
                 self._mass_lu = spla.splu(self.model.mass.tocsc())
             u = self._mass_lu.solve(w)
             a = float(u @ (self.model.mass @ u))
             b = float(v1 @ w)
-            if a <= 0.0:
+            disc = b * b + 2.0 * a * loss
+            if a <= 0.0 or disc < 0.0:
                 continue
-            alpha = (-b + np.sqrt(b * b + 2.0 * a * loss)) / a
+            root = np.sqrt(disc)
+            alpha = (-b + root) / a if b >= 0.0 else (-b - root) / a
             v1 = v1 + alpha * u
             restored += loss
         return v1, restored
@@ -339,17 +347,15 @@ class Stepper:
             if not n_c:
                 break
             q1 = state.q + d
-            if not all(blk.constraint.covers(q1) for blk in self.model.contacts):
+            redefined = not all(blk.constraint.covers(q1) for blk in self.model.contacts)
+            if redefined:  # the contact moved out of the step's pair definition: widen it
                 for blk in self.model.contacts:
                     blk.constraint.begin_step(state.q, q1)
-                _, _, ev = self._contact_eval(q1)
-                active &= ev
-                continue
             phi1, tol1, ev1 = self._contact_eval(q1)
             lam_tol = 1e-10 * max(float(np.abs(lam_c).max(initial=0.0)), 1e-300)
             add = ~active & ev1 & (phi1 < -tol1)
-            drop = active & (lam_c < -lam_tol)
-            if not add.any() and not drop.any():
+            drop = active & ((lam_c < -lam_tol) | ~ev1)
+            if not (redefined or add.any() or drop.any()):
                 break
             active = (active | add) & ~drop
             lam_c = np.where(active, lam_c, 0.0)

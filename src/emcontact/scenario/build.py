@@ -181,15 +181,15 @@ def _contact_blocks(
         s = _surface(nm, c.nonmortar_set, f"contact[{i}].nonmortar")
         m = _surface(mo, c.mortar_set, f"contact[{i}].mortar")
         label = f"{c.nonmortar} -> {c.mortar}"
+        lengths = np.linalg.norm(X[s[:, 1]] - X[s[:, 0]], axis=1)
+        lengths_m = np.linalg.norm(X[m[:, 1]] - X[m[:, 0]], axis=1)
+        margin = c.search_margin * float(max(lengths.max(), lengths_m.max()))
         if c.method is ContactMethod.MORTAR:
-            lengths = np.linalg.norm(X[s[:, 1]] - X[s[:, 0]], axis=1)
-            lengths_m = np.linalg.norm(X[m[:, 1]] - X[m[:, 0]], axis=1)
-            margin = c.search_margin * float(max(lengths.max(), lengths_m.max()))
             con: MortarContact2D | NodeToSegmentContact2D = MortarContact2D(
                 label, s, m, X.size, margin, L, nm.thickness
             )
         else:
-            con = NodeToSegmentContact2D(label, s, m, X.size, L, nm.thickness, X)
+            con = NodeToSegmentContact2D(label, s, m, X.size, margin, L, nm.thickness, X)
         out.append(ContactBlock(con, c.impact is ImpactTreatment.ENERGY_CONSISTENT))
     return tuple(out)
 
