@@ -18,7 +18,8 @@ from emcontact.scenario.load import scenario_from_dict
 METHODS = ["mortar", "node_to_segment"]
 
 
-def _ring(name, center, r_in, r_out, n, v, omega=0.0, through=1, rho=0.01, model="saint_venant_kirchhoff"):  # fmt: skip
+def _ring(name, center, r_in, r_out, n, v, omega=0.0, through=1, model="saint_venant_kirchhoff"):
+    rho = 0.01
     return {
         "name": name,
         "mesh": {"generator": "ring", "center": list(center), "inner_radius": r_in,

@@ -28,7 +28,6 @@ from emcontact.contact.pair_assembly import pair_dofs, rows_matrix, rows_sum, sq
 from emcontact.contact.pairs import gather_pair_coordinates, nts_pair_nodes
 from emcontact.contact.search import candidate_segment_pairs
 
-
 XI_HYSTERESIS = 0.1
 """How far (a fraction of its length) a node may slide past its segment's end before the
 segment is chosen again."""
