@@ -14,7 +14,13 @@ from emcontact.integrators.base import State
 from emcontact.io.history import HistoryWriter, history_columns
 from emcontact.io.vtk import VtkSeriesWriter, von_mises
 from emcontact.model import Model
+from emcontact.mesh.topology import boundary_facets
+from emcontact.plotting.contact import plot_contact_history
 from emcontact.plotting.history import plot_energies, plot_momenta, plot_newton
+from emcontact.plotting.snapshots import boundary_loops, plot_snapshots
+
+SNAPSHOT_FRAMES = 10
+"""Frames shown in ``snapshots.png`` (chosen evenly among the field outputs)."""
 
 _MESHIO_CELL = {"quad4": "quad", "hex8": "hexahedron"}
 
@@ -51,9 +57,11 @@ class RunOutput:
     """Writes the outputs of one run into a folder (created if missing).
 
     Files: ``history.csv`` (one row per accepted step, flushed as it goes), ``fields.pvd`` with
-    ``fields_*.vtu`` (displacement, velocity, Cauchy and von Mises stress, body id),
-    ``energy.png``, ``momentum.png``, ``newton.png``, and ``status.txt`` (``completed`` or the
-    reason of the failure).
+    ``fields_*.vtu`` (displacement, velocity, Cauchy and von Mises stress, body id; contact
+    pressure, gap and active flag when there is contact), ``energy.png``, ``momentum.png``,
+    ``newton.png``, in 2D ``snapshots.png`` (the bodies at successive field-output times in one
+    picture), with contact ``contact.png`` (active nodes, minimum gap, impact energy), and
+    ``status.txt`` (``completed`` or the reason of the failure).
     """
 
     def __init__(self, directory: Path, title: str = "", tolerance_note: str = "") -> None:
@@ -64,6 +72,7 @@ class RunOutput:
         self._history: HistoryWriter | None = None
         self._vtk: VtkSeriesWriter | None = None
         self._last_field_step = -1
+        self._frames: list[tuple[float, FloatArray]] = []
 
     def start(
         self, model: Model, asm: InternalForceAssembler, state: State, row: Mapping[str, float]
@@ -107,6 +116,8 @@ class RunOutput:
         """One VTU with all bodies at ``state``."""
         assert self._vtk is not None
         dim = model.dim
+        if dim == 2:
+            self._frames.append((state.t, state.q.reshape(-1, 2).copy()))
         u = (state.q - model.reference.ravel()).reshape(-1, dim)
         v = state.v.reshape(-1, dim)
         extra_points = contact_fields(model, state) if model.contacts else {}
@@ -143,6 +154,17 @@ class RunOutput:
         plot_energies(history, self.directory / "energy.png", self.title, self.tolerance_note)
         plot_momenta(history, self.directory / "momentum.png", model.dim)
         plot_newton(history, self.directory / "newton.png")
+        if model.dim == 2 and self._frames:
+            pick = np.unique(np.linspace(0, len(self._frames) - 1, SNAPSHOT_FRAMES).round())
+            outlines = [
+                loop + b.node_offset
+                for b in model.bodies
+                for loop in boundary_loops(boundary_facets(b.mesh.cells, b.mesh.cell_type))
+            ]
+            frames = [self._frames[int(k)] for k in pick]
+            plot_snapshots(frames, outlines, self.directory / "snapshots.png", self.title)
+        if model.contacts:
+            plot_contact_history(history, self.directory / "contact.png", self.title)
         status = "completed\n" if completed else f"failed: {message}\n"
         (self.directory / "status.txt").write_text(status, encoding="utf-8")
 
