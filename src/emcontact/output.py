@@ -13,8 +13,8 @@ from emcontact.assembly.system import InternalForceAssembler
 from emcontact.integrators.base import State
 from emcontact.io.history import HistoryWriter, history_columns
 from emcontact.io.vtk import VtkSeriesWriter, von_mises
-from emcontact.model import Model
 from emcontact.mesh.topology import boundary_facets
+from emcontact.model import Model
 from emcontact.plotting.contact import plot_contact_history
 from emcontact.plotting.history import plot_energies, plot_momenta, plot_newton
 from emcontact.plotting.snapshots import boundary_loops, plot_snapshots
