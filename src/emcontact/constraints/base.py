@@ -46,11 +46,11 @@ class Constraint(Protocol):
         """Phi(q, t). *Shape:* ``(n_rows,)``."""
         ...
 
-    def jacobian(self, q: FloatArray, t: float = 0.0) -> sp.csr_matrix:
+    def jacobian(self, q: FloatArray, t: float = 0.0) -> sp.spmatrix:
         """G(q) = dPhi/dq. *Shape:* ``(n_rows, n_dofs)``."""
         ...
 
-    def force_matrix(self, q_n: FloatArray, q_1: FloatArray, mode: ForceMode) -> sp.csr_matrix:
+    def force_matrix(self, q_n: FloatArray, q_1: FloatArray, mode: ForceMode) -> sp.spmatrix:
         """The matrix F whose transpose maps multipliers to forces.
 
         *Shape:* ``(n_rows, n_dofs)``.
@@ -59,7 +59,7 @@ class Constraint(Protocol):
 
     def force_tangent(
         self, q_n: FloatArray, q_1: FloatArray, lam: FloatArray, mode: ForceMode
-    ) -> sp.csr_matrix | None:
+    ) -> sp.spmatrix | None:
         """d(F^T lam)/dq_{n+1}, *shape* ``(n_dofs, n_dofs)``; None where F is constant."""
         ...
 

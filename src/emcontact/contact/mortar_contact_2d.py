@@ -154,16 +154,16 @@ class MortarContact2D:
             return np.zeros(self.n_rows)
         return rows_sum(mortar_weighted_gap_2d(self._local(q)), self._pair_rows, self.n_rows)
 
-    def _rows_matrix(self, g: FloatArray) -> sp.csr_matrix:
+    def _rows_matrix(self, g: FloatArray) -> sp.spmatrix:
         return rows_matrix(g, self._pair_rows, self._dofs, self.n_rows, self._n_dofs)
 
-    def jacobian(self, q: FloatArray, t: float = 0.0) -> sp.csr_matrix:
+    def jacobian(self, q: FloatArray, t: float = 0.0) -> sp.spmatrix:
         """G(q) = dPhi/dq. *Shape:* ``(n_rows, n_dofs)``."""
         if self._nodes.shape[0] == 0:
             return sp.csr_matrix((self.n_rows, self._n_dofs))
         return self._rows_matrix(mortar_weighted_gap_gradient_2d(self._local(q)))
 
-    def force_matrix(self, q_n: FloatArray, q_1: FloatArray, mode: ForceMode) -> sp.csr_matrix:
+    def force_matrix(self, q_n: FloatArray, q_1: FloatArray, mode: ForceMode) -> sp.spmatrix:
         """Discrete gradient (energy-momentum), G(q_{n+1/2}) (midpoint) or G(q_{n+1})."""
         if self._nodes.shape[0] == 0:
             return sp.csr_matrix((self.n_rows, self._n_dofs))
@@ -178,7 +178,7 @@ class MortarContact2D:
 
     def force_tangent(
         self, q_n: FloatArray, q_1: FloatArray, lam: FloatArray, mode: ForceMode
-    ) -> sp.csr_matrix | None:
+    ) -> sp.spmatrix | None:
         """d(F^T lam)/dq_{n+1} from per-pair finite differences (Newton matrix only)."""
         if self._nodes.shape[0] == 0 or not np.any(lam):
             return None

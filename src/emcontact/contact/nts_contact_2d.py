@@ -142,16 +142,16 @@ class NodeToSegmentContact2D:
             return np.zeros(self.n_rows)
         return rows_sum(nts_constraints(self._local(q))[:, None], self._pair_rows, self.n_rows)
 
-    def _rows_matrix(self, g: FloatArray) -> sp.csr_matrix:
+    def _rows_matrix(self, g: FloatArray) -> sp.spmatrix:
         return rows_matrix(g[:, None, :], self._pair_rows, self._dofs, self.n_rows, self._n_dofs)
 
-    def jacobian(self, q: FloatArray, t: float = 0.0) -> sp.csr_matrix:
+    def jacobian(self, q: FloatArray, t: float = 0.0) -> sp.spmatrix:
         """G(q). *Shape:* ``(n_rows, n_dofs)``."""
         if self._nodes.shape[0] == 0:
             return sp.csr_matrix((self.n_rows, self._n_dofs))
         return self._rows_matrix(nts_gradients(self._local(q)))
 
-    def force_matrix(self, q_n: FloatArray, q_1: FloatArray, mode: ForceMode) -> sp.csr_matrix:
+    def force_matrix(self, q_n: FloatArray, q_1: FloatArray, mode: ForceMode) -> sp.spmatrix:
         """Midpoint gradient (exact discrete gradient of the quadratic Phi) or G(q_{n+1})."""
         if self._nodes.shape[0] == 0:
             return sp.csr_matrix((self.n_rows, self._n_dofs))
@@ -162,7 +162,7 @@ class NodeToSegmentContact2D:
 
     def force_tangent(
         self, q_n: FloatArray, q_1: FloatArray, lam: FloatArray, mode: ForceMode
-    ) -> sp.csr_matrix | None:
+    ) -> sp.spmatrix | None:
         """Tangent lam H / 2 (midpoint forms) or lam H (endpoint); H is the constant Hessian."""
         if self._nodes.shape[0] == 0 or not np.any(lam):
             return None

@@ -21,8 +21,8 @@ def pair_dofs(pair_nodes: IntArray, dim: int = 2) -> IntArray:
 
 def rows_matrix(
     values: FloatArray, pair_rows: IntArray, dofs: IntArray, n_rows: int, n_dofs: int
-) -> sp.csr_matrix:
-    """Sum per-pair row blocks into a ``(n_rows, n_dofs)`` CSR matrix.
+) -> sp.coo_matrix:
+    """Per-pair row blocks as a ``(n_rows, n_dofs)`` COO matrix (duplicates add up).
 
     Args:
         values: Row blocks. *Shape:* ``(n_pairs, r, 2 k)``.
@@ -34,19 +34,15 @@ def rows_matrix(
     _, r, c = values.shape
     rows = np.repeat(pair_rows[:, :, None], c, axis=2)
     cols = np.repeat(dofs[:, None, :], r, axis=1)
-    m = sp.csr_matrix((values.ravel(), (rows.ravel(), cols.ravel())), shape=(n_rows, n_dofs))
-    m.sum_duplicates()
-    return m
+    return sp.coo_matrix((values.ravel(), (rows.ravel(), cols.ravel())), shape=(n_rows, n_dofs))
 
 
-def square_matrix(blocks: FloatArray, dofs: IntArray, n_dofs: int) -> sp.csr_matrix:
-    """Sum per-pair square blocks ``(n_pairs, 2k, 2k)`` into a ``(n_dofs, n_dofs)`` matrix."""
+def square_matrix(blocks: FloatArray, dofs: IntArray, n_dofs: int) -> sp.coo_matrix:
+    """Per-pair square blocks ``(n_pairs, 2k, 2k)`` as a ``(n_dofs, n_dofs)`` COO matrix."""
     c = blocks.shape[1]
     rows = np.repeat(dofs[:, :, None], c, axis=2)
     cols = np.repeat(dofs[:, None, :], c, axis=1)
-    m = sp.csr_matrix((blocks.ravel(), (rows.ravel(), cols.ravel())), shape=(n_dofs, n_dofs))
-    m.sum_duplicates()
-    return m
+    return sp.coo_matrix((blocks.ravel(), (rows.ravel(), cols.ravel())), shape=(n_dofs, n_dofs))
 
 
 def rows_sum(values: FloatArray, pair_rows: IntArray, n_rows: int) -> FloatArray:

@@ -35,6 +35,16 @@ from emcontact.solvers.newton import NewtonOptions, StepFailedError, StepReport
 _ROUNDING = 100.0 * np.finfo(np.float64).eps
 
 
+@dataclass(frozen=True)
+class _RowBlock:
+    """Force matrix F and Jacobian G of one constraint block; ``rows`` marks the enforced rows
+    (None: all)."""
+
+    F: sp.spmatrix
+    G: sp.spmatrix
+    rows: BoolArray | None
+
+
 @dataclass
 class _Solution:
     d: FloatArray
@@ -72,6 +82,9 @@ class Stepper:
         pos = pattern_positions(self.assembler.pattern, m.row, m.col)
         self._mass_data = np.zeros(self.assembler.pattern.indices.shape[0])
         np.add.at(self._mass_data, pos, m.data)
+        pat = self.assembler.pattern
+        self._K_rows = np.repeat(np.arange(pat.n, dtype=np.int64), np.diff(pat.indptr))
+        self._diag_pos = pattern_positions(pat, np.arange(pat.n), np.arange(pat.n))
         self._abs_mass = abs(model.mass)
         # stiffness scale for the rounding floor of f_int: positions carry eps |u| each
         u0 = np.zeros(model.n_dofs)
@@ -116,23 +129,23 @@ class Stepper:
     def _constraint_terms(
         self, q_n: FloatArray, q1: FloatArray, lam: FloatArray, lam_c: FloatArray,
         active: BoolArray, t1: float, want_tangent: bool = True,
-    ) -> tuple[FloatArray, FloatArray, FloatArray, list[sp.csr_matrix], list[sp.csr_matrix],
-               list[sp.csr_matrix]]:  # fmt: skip
-        """Forces F^T lambda (bilateral, contact), Phi of the enforced rows, F, G, tangents."""
+    ) -> tuple[FloatArray, FloatArray, FloatArray, list[_RowBlock], list[sp.coo_matrix]]:  # fmt: skip
+        """Forces F^T lambda (bilateral, contact), Phi of the enforced rows, their F and G (as
+        :class:`_RowBlock`, with the enforced rows marked), and the force tangents."""
         mode = self.scheme.force_mode
         f_b = np.zeros(self.model.n_dofs)
         f_k = np.zeros(self.model.n_dofs)
-        phis, Fs, Gs, Ts = [], [], [], []
+        phis, blocks, Ts = [], [], []
         for k, c in enumerate(self.model.constraints):
             lk = lam[self._row_offsets[k] : self._row_offsets[k + 1]]
             F = c.force_matrix(q_n, q1, mode)
             f_b += F.T @ lk
             phis.append(c.values(q1, t1))
-            Fs.append(F)
-            Gs.append(c.jacobian(q1, t1))
-            T = c.force_tangent(q_n, q1, lk, mode) if want_tangent else None
-            if T is not None:
-                Ts.append(T)
+            if want_tangent:
+                blocks.append(_RowBlock(F, c.jacobian(q1, t1), None))
+                T = c.force_tangent(q_n, q1, lk, mode)
+                if T is not None:
+                    Ts.append(T)
         for sl, blk in zip(self._contact_slices(), self.model.contacts, strict=True):
             act = active[sl]
             if not act.any():
@@ -142,14 +155,60 @@ class Stepper:
             F = c.force_matrix(q_n, q1, mode)
             f_k += F.T @ lk
             phis.append(c.values(q1)[act])
-            Fs.append(F[act])
             if want_tangent:
-                Gs.append(c.jacobian(q1)[act])
-            T = c.force_tangent(q_n, q1, lk, mode) if want_tangent else None
-            if T is not None:
-                Ts.append(T)
+                blocks.append(_RowBlock(F, c.jacobian(q1), act))
+                T = c.force_tangent(q_n, q1, lk, mode)
+                if T is not None:
+                    Ts.append(T)
         phi = np.concatenate(phis) if phis else np.zeros(0)
-        return f_b, f_k, phi, Fs, Gs, Ts
+        return f_b, f_k, phi, blocks, Ts
+
+    def _newton_matrix(
+        self, K: sp.csr_matrix, co: StepCoefficients, blocks: list[_RowBlock],
+        Ts: list[sp.coo_matrix], m: int,
+    ) -> tuple[sp.csr_matrix, float]:  # fmt: skip
+        """The saddle-point matrix of the module docstring, assembled from COO triplets at once.
+
+        Returns the matrix and the multiplier scale s.
+        """
+        n = self.model.n_dofs
+        w = co.w_new
+        rows = [self._K_rows]
+        cols = [K.indices]
+        vals = [w * K.data + co.c_mass * self._mass_data]
+        for T in Ts:
+            Tc = T.tocoo()
+            rows.append(Tc.row)
+            cols.append(Tc.col)
+            vals.append(-w * Tc.data)
+        scale = 1.0
+        if m:
+            diag = vals[0][self._diag_pos]
+            scale = float(np.mean(np.abs(diag))) or 1.0
+            offset = n
+            for b in blocks:
+                for M, is_force in ((b.F, True), (b.G, False)):
+                    Mc = M.tocoo()
+                    r, c, v = Mc.row, Mc.col, Mc.data
+                    if b.rows is not None:
+                        keep = b.rows[r]
+                        rank = np.cumsum(b.rows) - 1
+                        r, c, v = rank[r[keep]], c[keep], v[keep]
+                    if is_force:  # -w s F^T in the top-right block
+                        rows.append(c)
+                        cols.append(offset + r)
+                        vals.append(-w * scale * v)
+                    else:  # s G in the bottom-left block
+                        rows.append(offset + r)
+                        cols.append(c)
+                        vals.append(scale * v)
+                offset += int(b.rows.sum()) if b.rows is not None else b.F.shape[0]
+        size = n + m
+        A = sp.csr_matrix(
+            (np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))),
+            shape=(size, size),
+        )
+        return A, scale
 
     def force_term(self, state: State, q1: FloatArray, lam: FloatArray, t: float,
                    lam_c: FloatArray | None = None) -> FloatArray:  # fmt: skip
@@ -195,7 +254,7 @@ class Stepper:
             if bad is not None:
                 raise StepFailedError(f"inverted element in body {bad.body!r}, cell {bad.cell}")
             inertia = co.c_mass * (self.model.mass @ (d - co.d_hat)) if co.c_mass else 0.0
-            f_b, f_k, phi, Fs, Gs, Ts = self._constraint_terms(
+            f_b, f_k, phi, blocks, Ts = self._constraint_terms(
                 state.q, q1, lam, lam_c, active, t1, want_tangent
             )
             R = inertia + co.w_new * (f_int - f_ext - f_b - f_k)
@@ -240,20 +299,8 @@ class Stepper:
                     f"(|R| = {R_norm:.3e}, F_ref = {f_ref:.3e}, |Phi| = {phi_norm:.3e})"
                 )
             assert K is not None
-            data = co.w_new * K.data + co.c_mass * self._mass_data
-            Kt = sp.csr_matrix((data, K.indices, K.indptr), shape=K.shape)
-            for T in Ts:
-                Kt = Kt - co.w_new * T
-            scale = 1.0
-            if m:
-                scale = float(np.mean(np.abs(Kt.diagonal()))) or 1.0
-                F = sp.vstack(Fs, format="csr")
-                G = sp.vstack(Gs, format="csr")
-                A = sp.bmat([[Kt, -co.w_new * scale * F.T], [scale * G, None]], format="csr")
-                rhs = -np.concatenate([R, scale * phi])
-            else:
-                A = Kt
-                rhs = -R
+            A, scale = self._newton_matrix(K, co, blocks, Ts, m)
+            rhs = -np.concatenate([R, scale * phi]) if m else -R
             try:
                 self.solver.factor(A)
                 dx = self.solver.solve(rhs)
@@ -299,7 +346,7 @@ class Stepper:
             rows = np.flatnonzero(weight != 0.0)
             if loss == 0.0 or rows.size == 0:
                 continue
-            w = blk.constraint.jacobian(q1)[rows].T @ (weight[rows] * np.sign(loss))
+            w = blk.constraint.jacobian(q1).T @ (weight * np.sign(loss))
             if self._mass_lu is None:
                 self._mass_lu = spla.splu(self.model.mass.tocsc())
             u = self._mass_lu.solve(w)
