@@ -24,15 +24,19 @@ Measured per Newton iteration:
 (e) the solve (``solver.solve``; below it, the residual check of the solution);
 (f) full ``Stepper.step`` calls from the deformed state with their Newton iteration count; the
     time inside them spent in ``assemble``, ``factor`` and ``solve`` is recorded as well, and
-    what remains is the stepper's own work, an independent estimate of (b).
+    what remains is the stepper's own work. This is the authoritative measure of (b): the
+    re-enactment in (b) follows the stepper's unconstrained path operation by operation and
+    can miss work the stepper adds later. The ratio (assemble + rest) / factor over a whole
+    step is printed too.
 
 (a) to (e) are measured in interleaved rounds (one sample of each per round), so that a change
 of the machine's load hits all of them alike; the ratio (a + b) / d, which the project targets
 at <= 30 %, is formed per round and its median reported.
 
 Run with ``python benchmarks/tori_newton_breakdown.py [--backends pardiso superlu]
-[--rounds N] [--slow-rounds N] [--steps N] [--strain EPS]``. SuperLU needs half a minute or
-more per factorisation on this model: by default it gets one round and one step.
+[--rounds N] [--slow-rounds N] [--steps N] [--strain EPS]``. SuperLU factorises this matrix
+about 20 times slower than PARDISO (seconds per factorisation): by default it gets one round
+and one step (``--slow-rounds``, ``--slow-steps``).
 """
 
 from __future__ import annotations
@@ -520,6 +524,13 @@ def print_table(results: list[dict[str, Any]]) -> None:
     line(
         "analyses / factorisations per step",
         [f"{max(r['step_analyses'])} / {statistics.median(r['step_factors']):g}" for r in results],
+    )
+    line(
+        "ratio (assemble + rest) / factor in the step",
+        [
+            f"{100 * (med(r['in_assemble']) + med(r['in_rest'])) / med(r['in_factor']):.0f} %"
+            for r in results
+        ],
     )
     line("steps timed", [f"{len(r['step'])}" for r in results])
 

@@ -91,11 +91,27 @@ def _det(F):  # type: ignore[no-untyped-def]
     )
 
 
-@njit(cache=True)
-def _cells_range(  # type: ignore[no-untyped-def]
-    c0, c1, mode, model, lam, mu, cells, dNdX, wdV, ua, ub, want_tangent, fe, ke, status
+@njit(cache=True, inline="always")
+def _cells_range_impl(  # type: ignore[no-untyped-def]
+    dim,
+    nen,
+    c0,
+    c1,
+    mode,
+    model,
+    lam,
+    mu,
+    cells,
+    dNdX,
+    wdV,
+    ua,
+    ub,
+    want_tangent,
+    fe,
+    ke,
+    status,
 ):
-    n_qp, nen, dim = dNdX.shape[1], dNdX.shape[2], dNdX.shape[3]
+    n_qp = dNdX.shape[1]
     nv = 3 if dim == 2 else 6
     ne = nen * dim
     # Voigt pairs (I, J): 2D 00, 11, 01; 3D 00, 11, 22, 01, 12, 02
@@ -214,6 +230,23 @@ def _cells_range(  # type: ignore[no-untyped-def]
                     for s_ in range(ne):
                         ke[c, r, s_] += bf * DB[v, s_]
         status[c] = st
+
+
+@njit(cache=True)
+def _cells_range(  # type: ignore[no-untyped-def]
+    c0, c1, mode, model, lam, mu, cells, dNdX, wdV, ua, ub, want_tangent, fe, ke, status
+):
+    # dimension and node count become compile-time constants of two inlined copies
+    if dNdX.shape[3] == 2:
+        _cells_range_impl(
+            2, 4, c0, c1, mode, model, lam, mu, cells, dNdX, wdV, ua, ub, want_tangent, fe,
+            ke, status,
+        )  # fmt: skip
+    else:
+        _cells_range_impl(
+            3, 8, c0, c1, mode, model, lam, mu, cells, dNdX, wdV, ua, ub, want_tangent, fe,
+            ke, status,
+        )  # fmt: skip
 
 
 @njit(cache=True, parallel=True)

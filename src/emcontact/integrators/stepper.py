@@ -37,8 +37,10 @@ _ROUNDING = 100.0 * np.finfo(np.float64).eps
 
 @dataclass(frozen=True)
 class _RowBlock:
-    """Force matrix F and Jacobian G of one constraint block; ``rows`` marks the enforced rows
-    (None: all)."""
+    """Force matrix F and Jacobian G of one constraint block.
+
+    ``rows`` marks the enforced rows (None: all of them).
+    """
 
     F: sp.spmatrix
     G: sp.spmatrix
@@ -127,11 +129,20 @@ class Stepper:
 
     # -- pieces ---------------------------------------------------------------------------
     def _constraint_terms(
-        self, q_n: FloatArray, q1: FloatArray, lam: FloatArray, lam_c: FloatArray,
-        active: BoolArray, t1: float, want_tangent: bool = True,
-    ) -> tuple[FloatArray, FloatArray, FloatArray, list[_RowBlock], list[sp.coo_matrix]]:  # fmt: skip
-        """Forces F^T lambda (bilateral, contact), Phi of the enforced rows, their F and G (as
-        :class:`_RowBlock`, with the enforced rows marked), and the force tangents."""
+        self,
+        q_n: FloatArray,
+        q1: FloatArray,
+        lam: FloatArray,
+        lam_c: FloatArray,
+        active: BoolArray,
+        t1: float,
+        want_tangent: bool = True,
+    ) -> tuple[FloatArray, FloatArray, FloatArray, list[_RowBlock], list[sp.spmatrix]]:
+        """Constraint forces, residuals, matrices and tangents of one Newton iterate.
+
+        Returns F^T lambda of the bilateral and of the contact rows, Phi of the enforced rows,
+        their F and G (as :class:`_RowBlock`, enforced rows marked) and the force tangents.
+        """
         mode = self.scheme.force_mode
         f_b = np.zeros(self.model.n_dofs)
         f_k = np.zeros(self.model.n_dofs)
