@@ -184,6 +184,9 @@ class Stepper:
         """
         n = self.model.n_dofs
         w = co.w_new
+        if not m and not Ts:  # the stiffness pattern itself: no triplets, no sorting
+            data = w * K.data + co.c_mass * self._mass_data
+            return sp.csr_matrix((data, K.indices, K.indptr), shape=K.shape), 1.0
         rows = [self._K_rows]
         cols = [K.indices]
         vals = [w * K.data + co.c_mass * self._mass_data]

@@ -51,7 +51,7 @@ DEFAULT_RESIDUAL_TOL: Final = 1e-6
 
 _INT32_MAX: Final = np.iinfo(np.int32).max
 
-AUTO_SUPERLU_BELOW: Final = 4000
+AUTO_SUPERLU_BELOW: Final = 100
 """``"auto"`` uses SuperLU for systems with fewer unknowns than this."""
 
 
@@ -178,8 +178,13 @@ def _prepare_matrix(A: Any, backend: str) -> csr_matrix:
         raise ValueError(f"the matrix must be square, got shape {A.shape}")
     if np.iscomplexobj(A.data):
         raise TypeError("complex matrices are not supported")
-    C = csr_matrix(A, dtype=np.float64, copy=True)
-    C.sum_duplicates()  # sorts indices, merges duplicates, keeps explicit zeros
+    if isinstance(A, csr_matrix) and A.dtype == np.float64 and A.has_canonical_format:
+        # already canonical: a copy of the values suffices (the pattern arrays are shared)
+        C = csr_matrix((A.data.copy(), A.indices, A.indptr), shape=A.shape)
+        C.has_canonical_format = True
+    else:
+        C = csr_matrix(A, dtype=np.float64, copy=True)
+        C.sum_duplicates()  # sorts indices, merges duplicates, keeps explicit zeros
     if not np.all(np.isfinite(C.data)):
         raise SolverError(f"{backend}: the Newton matrix contains non-finite values")
     return C
@@ -716,9 +721,9 @@ def make_linear_solver(
     Args:
         kind: Backend; ``"auto"`` picks PARDISO when pypardiso is installed and passes a small
             smoke solve (checked once per process), else SuperLU. Below
-            ``AUTO_SUPERLU_BELOW`` unknowns (``size_hint``) ``"auto"`` takes SuperLU, whose
-            lower call overhead wins on small systems (measured on the 2D free-flight bar:
-            3.5 ms per step with SuperLU against 5.3 ms with PARDISO).
+            ``AUTO_SUPERLU_BELOW`` unknowns (``size_hint``) ``"auto"`` takes SuperLU: on the
+            66-unknown free-flight bar both take 1.7 ms per step, on the 192-unknown ring
+            PARDISO (analysis reused) is already 30 % faster (benchmarks/README.md).
         residual_tol: Bound on the relative residual ``||A x - b|| / ||b||`` of an accepted
             solution; None disables the residual check.
         size_hint: Expected number of unknowns (used by ``"auto"`` only).
