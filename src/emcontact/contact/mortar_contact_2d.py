@@ -27,8 +27,9 @@ from emcontact.contact.mortar_discrete_gradient_2d import (
 )
 from emcontact.contact.mortar_gap_2d import mortar_weighted_gap_2d, mortar_weighted_gap_gradient_2d
 from emcontact.contact.mortar_segments_2d import mortar_integrals_2d
-from emcontact.contact.pair_assembly import pair_dofs, rows_matrix, rows_sum, square_matrix
+from emcontact.contact.pair_assembly import rows_sum, square_matrix
 from emcontact.contact.pairs import gather_pair_coordinates, mortar_pair_nodes
+from emcontact.contact.rows import SurfaceRows
 from emcontact.contact.search import candidate_segment_pairs
 
 
@@ -58,7 +59,7 @@ def fd_pair_tangent(
     return out
 
 
-class MortarContact2D:
+class MortarContact2D(SurfaceRows):
     """Weighted-gap mortar constraints between two 2D surfaces.
 
     Args:
@@ -83,25 +84,19 @@ class MortarContact2D:
         thickness: float = 1.0,
     ) -> None:
         """Set up the rows (one per nonmortar node); no pairs until :meth:`begin_step`."""
-        self._label = label
+        super().__init__(label, nonmortar_segments, n_dofs)
         self._s = np.ascontiguousarray(nonmortar_segments, dtype=np.int64)
         self._m = np.ascontiguousarray(mortar_segments, dtype=np.int64)
-        self._n_dofs = n_dofs
         self._margin = float(margin)
         self._L = float(length_scale)
         self._thickness = float(thickness)
-        self._rows = np.unique(self._s)
-        row_of = np.full(n_dofs // 2, -1, dtype=np.int64)
-        row_of[self._rows] = np.arange(self._rows.size)
-        self._row_of = row_of
         self._set_pairs(np.empty((0, 2), dtype=np.int64))
 
     # -- step definition --------------------------------------------------------------------
     def _set_pairs(self, pairs: IntArray) -> None:
         self._pairs = pairs
-        self._nodes = mortar_pair_nodes(self._s, self._m, pairs)
-        self._pair_rows = self._row_of[self._nodes[:, :2]]
-        self._dofs = pair_dofs(self._nodes)
+        nodes = mortar_pair_nodes(self._s, self._m, pairs)
+        self._set_pair_nodes(nodes, self._row_of[nodes[:, :2]])
 
     def _candidates(self, q_a: FloatArray, q_b: FloatArray | None, margin: float) -> IntArray:
         xa = q_a.reshape(-1, 2)
@@ -125,48 +120,22 @@ class MortarContact2D:
         return bool(np.all(np.isin(key_now, key)))
 
     # -- Constraint protocol ----------------------------------------------------------------
-    @property
-    def label(self) -> str:
-        """Name of the pair."""
-        return self._label
-
-    @property
-    def n_rows(self) -> int:
-        """One row per nonmortar node."""
-        return int(self._rows.size)
-
-    @property
-    def row_nodes(self) -> IntArray:
-        """Global node of each row."""
-        return self._rows
-
-    @property
-    def is_time_dependent(self) -> bool:
-        """Contact does not depend on time explicitly."""
-        return False
-
-    def _local(self, q: FloatArray) -> FloatArray:
-        return gather_pair_coordinates(q.reshape(-1, 2), self._nodes)
-
     def values(self, q: FloatArray, t: float = 0.0) -> FloatArray:
         """Weighted gaps Phi_A(q). *Shape:* ``(n_rows,)``."""
-        if self._nodes.shape[0] == 0:
+        if not self.has_pairs:
             return np.zeros(self.n_rows)
         return rows_sum(mortar_weighted_gap_2d(self._local(q)), self._pair_rows, self.n_rows)
 
-    def _rows_matrix(self, g: FloatArray) -> sp.spmatrix:
-        return rows_matrix(g, self._pair_rows, self._dofs, self.n_rows, self._n_dofs)
-
     def jacobian(self, q: FloatArray, t: float = 0.0) -> sp.spmatrix:
         """G(q) = dPhi/dq. *Shape:* ``(n_rows, n_dofs)``."""
-        if self._nodes.shape[0] == 0:
-            return sp.csr_matrix((self.n_rows, self._n_dofs))
+        if not self.has_pairs:
+            return self._empty()
         return self._rows_matrix(mortar_weighted_gap_gradient_2d(self._local(q)))
 
     def force_matrix(self, q_n: FloatArray, q_1: FloatArray, mode: ForceMode) -> sp.spmatrix:
         """Discrete gradient (energy-momentum), G(q_{n+1/2}) (midpoint) or G(q_{n+1})."""
-        if self._nodes.shape[0] == 0:
-            return sp.csr_matrix((self.n_rows, self._n_dofs))
+        if not self.has_pairs:
+            return self._empty()
         ln, l1 = self._local(q_n), self._local(q_1)
         if mode is ForceMode.DISCRETE_GRADIENT:
             g = mortar_weighted_gap_discrete_gradient_2d(ln, l1)
@@ -180,7 +149,7 @@ class MortarContact2D:
         self, q_n: FloatArray, q_1: FloatArray, lam: FloatArray, mode: ForceMode
     ) -> sp.spmatrix | None:
         """d(F^T lam)/dq_{n+1} from per-pair finite differences (Newton matrix only)."""
-        if self._nodes.shape[0] == 0 or not np.any(lam):
+        if not self.has_pairs or not np.any(lam):
             return None
         lp = lam[self._pair_rows]
         loaded = np.flatnonzero(np.any(lp != 0.0, axis=1))  # pairs of rows that carry force
@@ -199,7 +168,7 @@ class MortarContact2D:
     # -- UnilateralConstraint ---------------------------------------------------------------
     def weights(self, q: FloatArray) -> FloatArray:
         """D_A = sum_B n_AB: the overlap-weighted length of each row. *Shape:* ``(n_rows,)``."""
-        if self._nodes.shape[0] == 0:
+        if not self.has_pairs:
             return np.zeros(self.n_rows)
         n_ab, _ = mortar_integrals_2d(self._local(q))
         return rows_sum(n_ab.sum(axis=2), self._pair_rows, self.n_rows)

@@ -24,8 +24,9 @@ from emcontact.contact.nts import (
     nts_gradients,
 )
 from emcontact.contact.nts_selection import closest_segments
-from emcontact.contact.pair_assembly import pair_dofs, rows_matrix, rows_sum, square_matrix
+from emcontact.contact.pair_assembly import rows_sum, square_matrix
 from emcontact.contact.pairs import gather_pair_coordinates, nts_pair_nodes
+from emcontact.contact.rows import SurfaceRows
 from emcontact.contact.search import candidate_segment_pairs
 
 XI_HYSTERESIS = 0.1
@@ -33,7 +34,7 @@ XI_HYSTERESIS = 0.1
 segment is chosen again."""
 
 
-class NodeToSegmentContact2D:
+class NodeToSegmentContact2D(SurfaceRows):
     """NTS constraints of the slave nodes of one surface against a master surface.
 
     Args:
@@ -60,27 +61,22 @@ class NodeToSegmentContact2D:
         reference: FloatArray,
     ) -> None:
         """Rows are the slave nodes; tributary lengths from the reference slave facets."""
-        self._label = label
+        super().__init__(label, slave_segments, n_dofs)
         s = np.ascontiguousarray(slave_segments, dtype=np.int64)
         self._m = np.ascontiguousarray(master_segments, dtype=np.int64)
-        self._rows = np.unique(s)
-        self._n_dofs = n_dofs
         self._margin = float(margin)
         self._L = float(length_scale)
         self._thickness = float(thickness)
-        row_of = np.full(n_dofs // 2, -1, dtype=np.int64)
-        row_of[self._rows] = np.arange(self._rows.size)
         lengths = np.linalg.norm(reference[s[:, 1]] - reference[s[:, 0]], axis=1)
         trib = np.zeros(self._rows.size)
-        np.add.at(trib, row_of[s].ravel(), np.repeat(0.5 * lengths, 2))
+        np.add.at(trib, self._row_of[s].ravel(), np.repeat(0.5 * lengths, 2))
         self._tributary = trib
         self._set_selection(np.full(self._rows.size, -1, dtype=np.int64))
 
     def _set_selection(self, seg: IntArray) -> None:
         self._seg = seg
-        self._nodes, which = nts_pair_nodes(self._rows, self._m, seg)
-        self._pair_rows = which[:, None]
-        self._dofs = pair_dofs(self._nodes)
+        nodes, which = nts_pair_nodes(self._rows, self._m, seg)
+        self._set_pair_nodes(nodes, which[:, None])
 
     def _select(self, q: FloatArray) -> IntArray:
         x = q.reshape(-1, 2)
@@ -101,7 +97,7 @@ class NodeToSegmentContact2D:
         """
         now = self._select(q_1)
         xi = np.full(self.n_rows, 0.5)
-        if self._nodes.shape[0]:
+        if self.has_pairs:
             xi[self._pair_rows[:, 0]] = nts_convective_coordinates(self._local(q_1))
         left = (xi < -XI_HYSTERESIS) | (xi > 1.0 + XI_HYSTERESIS) | (self._seg < 0)
         changed = np.flatnonzero((now != self._seg) & left)
@@ -113,58 +109,32 @@ class NodeToSegmentContact2D:
         g = nts_constraints(gather_pair_coordinates(q_1.reshape(-1, 2), nodes))
         return bool(np.all(g >= 0.0))
 
-    @property
-    def label(self) -> str:
-        """Name of the pair."""
-        return self._label
-
-    @property
-    def n_rows(self) -> int:
-        """One row per slave node."""
-        return int(self._rows.size)
-
-    @property
-    def row_nodes(self) -> IntArray:
-        """Global node of each row."""
-        return self._rows
-
-    @property
-    def is_time_dependent(self) -> bool:
-        """Contact does not depend on time explicitly."""
-        return False
-
-    def _local(self, q: FloatArray) -> FloatArray:
-        return gather_pair_coordinates(q.reshape(-1, 2), self._nodes)
-
     def values(self, q: FloatArray, t: float = 0.0) -> FloatArray:
         """Phi = |a| g per row (0 for nodes without a segment, which are never active)."""
-        if self._nodes.shape[0] == 0:
+        if not self.has_pairs:
             return np.zeros(self.n_rows)
         return rows_sum(nts_constraints(self._local(q))[:, None], self._pair_rows, self.n_rows)
 
-    def _rows_matrix(self, g: FloatArray) -> sp.spmatrix:
-        return rows_matrix(g[:, None, :], self._pair_rows, self._dofs, self.n_rows, self._n_dofs)
-
     def jacobian(self, q: FloatArray, t: float = 0.0) -> sp.spmatrix:
         """G(q). *Shape:* ``(n_rows, n_dofs)``."""
-        if self._nodes.shape[0] == 0:
-            return sp.csr_matrix((self.n_rows, self._n_dofs))
-        return self._rows_matrix(nts_gradients(self._local(q)))
+        if not self.has_pairs:
+            return self._empty()
+        return self._rows_matrix(nts_gradients(self._local(q))[:, None, :])
 
     def force_matrix(self, q_n: FloatArray, q_1: FloatArray, mode: ForceMode) -> sp.spmatrix:
         """Midpoint gradient (exact discrete gradient of the quadratic Phi) or G(q_{n+1})."""
-        if self._nodes.shape[0] == 0:
-            return sp.csr_matrix((self.n_rows, self._n_dofs))
+        if not self.has_pairs:
+            return self._empty()
         ln, l1 = self._local(q_n), self._local(q_1)
         if mode is ForceMode.ENDPOINT:
-            return self._rows_matrix(nts_gradients(l1))
-        return self._rows_matrix(nts_discrete_gradients(ln, l1))
+            return self._rows_matrix(nts_gradients(l1)[:, None, :])
+        return self._rows_matrix(nts_discrete_gradients(ln, l1)[:, None, :])
 
     def force_tangent(
         self, q_n: FloatArray, q_1: FloatArray, lam: FloatArray, mode: ForceMode
     ) -> sp.spmatrix | None:
         """Tangent lam H / 2 (midpoint forms) or lam H (endpoint); H is the constant Hessian."""
-        if self._nodes.shape[0] == 0 or not np.any(lam):
+        if not self.has_pairs or not np.any(lam):
             return None
         factor = 1.0 if mode is ForceMode.ENDPOINT else 0.5
         lp = lam[self._pair_rows[:, 0]]
@@ -177,7 +147,7 @@ class NodeToSegmentContact2D:
 
     def _segment_lengths(self, q: FloatArray) -> FloatArray:
         out = np.zeros(self.n_rows)
-        if self._nodes.shape[0]:
+        if self.has_pairs:
             x = q.reshape(-1, 2)
             ln = np.linalg.norm(x[self._nodes[:, 2]] - x[self._nodes[:, 1]], axis=1)
             out[self._pair_rows[:, 0]] = ln
@@ -190,7 +160,7 @@ class NodeToSegmentContact2D:
     def gaps(self, q: FloatArray) -> FloatArray:
         """Signed normal distance to the (extended) master segment; NaN without a segment."""
         out = np.full(self.n_rows, np.nan)
-        if self._nodes.shape[0]:
+        if self.has_pairs:
             out[self._pair_rows[:, 0]] = nts_gaps(self._local(q))
         return out
 

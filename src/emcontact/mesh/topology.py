@@ -29,20 +29,6 @@ _HEX8_FACETS = np.array(
     ],
     dtype=np.int64,
 )
-_QUAD4_CORNERS = np.array([[-1, -1], [1, -1], [1, 1], [-1, 1]], dtype=np.float64)
-_HEX8_CORNERS = np.array(
-    [
-        [-1, -1, -1],
-        [1, -1, -1],
-        [1, 1, -1],
-        [-1, 1, -1],
-        [-1, -1, 1],
-        [1, -1, 1],
-        [1, 1, 1],
-        [-1, 1, 1],
-    ],
-    dtype=np.float64,
-)
 # Node permutation that reverses the orientation of a cell (mirror in the reference element).
 _QUAD4_FLIP = np.array([0, 3, 2, 1], dtype=np.int64)
 _HEX8_FLIP = np.array([4, 5, 6, 7, 0, 1, 2, 3], dtype=np.int64)
@@ -236,32 +222,15 @@ def facet_normals(nodes: ArrayLike, facets: ArrayLike) -> FloatArray:
 
 
 def gauss_points(cell_type: CellType) -> tuple[FloatArray, FloatArray]:
-    """The 2x2 (quad4) or 2x2x2 (hex8) Gauss rule.
+    """The 2x2 (quad4) or 2x2x2 (hex8) Gauss rule of :func:`emcontact.elements.reference.cell_rule`.
 
     Returns:
         ``(points, weights)`` with *shapes* ``(n_qp, dim)`` and ``(n_qp,)``.
     """
-    ct = CellType(cell_type)
-    g = 1.0 / np.sqrt(3.0)
-    corners = _QUAD4_CORNERS if ct is CellType.QUAD4 else _HEX8_CORNERS
-    return corners * g, np.ones(corners.shape[0], dtype=np.float64)
+    from emcontact.elements.reference import cell_rule  # elements import the mesh package
 
-
-def _shape_gradients(cell_type: CellType, points: FloatArray) -> FloatArray:
-    """Reference gradients dN_a/dxi_i, *shape* ``(n_qp, n_cell_nodes, dim)``."""
-    ct = CellType(cell_type)
-    corners = _QUAD4_CORNERS if ct is CellType.QUAD4 else _HEX8_CORNERS
-    dim = ct.dim
-    # factors (1 + xi_i * c_ai) / 2, shape (n_qp, n_nodes, dim)
-    fac = 0.5 * (1.0 + points[:, None, :] * corners[None, :, :])
-    grads = np.empty((points.shape[0], corners.shape[0], dim), dtype=np.float64)
-    for i in range(dim):
-        g = 0.5 * corners[None, :, i] * np.ones((points.shape[0], 1))
-        for j in range(dim):
-            if j != i:
-                g = g * fac[:, :, j]
-        grads[:, :, i] = g
-    return grads
+    rule = cell_rule(CellType(cell_type))
+    return rule.points, rule.weights
 
 
 def cell_jacobian_determinants(
@@ -283,11 +252,13 @@ def cell_jacobian_determinants(
     arr = _as_cells(cells, ct)
     if x.ndim != 2 or x.shape[1] != ct.dim:
         raise MeshError(f"nodes must have shape (n_nodes, {ct.dim}), got {x.shape}")
-    pts, _ = gauss_points(ct)
-    dn = _shape_gradients(ct, pts)
+    from emcontact.elements.reference import cell_rule  # elements import the mesh package
+
+    rule = cell_rule(ct)
     xc = x[arr]  # (n_cells, n_nodes, dim)
-    jac = np.einsum("cad,qai->cqdi", xc, dn)
-    det: FloatArray = np.linalg.det(jac) if arr.shape[0] else np.zeros((0, pts.shape[0]))
+    jac = np.einsum("cad,qai->cqdi", xc, rule.gradients)
+    n_qp = rule.points.shape[0]
+    det: FloatArray = np.linalg.det(jac) if arr.shape[0] else np.zeros((0, n_qp))
     return det
 
 

@@ -1,0 +1,83 @@
+"""What the 2D contact blocks share: one constraint row per node of a surface.
+
+The rows are evaluated on per-pair local coordinates that the block fixes for each step.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import scipy.sparse as sp
+
+from emcontact._typing import FloatArray, IntArray
+from emcontact.contact.pair_assembly import pair_dofs, rows_matrix
+from emcontact.contact.pairs import gather_pair_coordinates
+
+
+class SurfaceRows:
+    """Rows of a contact block and the pairs of the current step.
+
+    Args:
+        label: Name for messages.
+        surface_segments: Facets whose nodes are the rows. *Shape:* ``(n_s, 2)``.
+        n_dofs: Size of the global dof vector.
+
+    Subclasses set the step's pairs with :meth:`_set_pair_nodes`: ``_nodes`` (global nodes of
+    each pair, *shape* ``(n_pairs, k)``), ``_pair_rows`` (row of each of its constraint
+    entries, *shape* ``(n_pairs, r)``) and ``_dofs``.
+    """
+
+    def __init__(self, label: str, surface_segments: IntArray, n_dofs: int) -> None:
+        """Rows are the unique nodes of the surface, in increasing order."""
+        self._label = label
+        self._n_dofs = n_dofs
+        self._rows = np.unique(np.asarray(surface_segments, dtype=np.int64))
+        row_of = np.full(n_dofs // 2, -1, dtype=np.int64)
+        row_of[self._rows] = np.arange(self._rows.size)
+        self._row_of = row_of
+        self._nodes = np.empty((0, 2), dtype=np.int64)
+        self._pair_rows = np.empty((0, 1), dtype=np.int64)
+        self._dofs = np.empty((0, 4), dtype=np.int64)
+
+    def _set_pair_nodes(self, nodes: IntArray, pair_rows: IntArray) -> None:
+        self._nodes = nodes
+        self._pair_rows = pair_rows
+        self._dofs = pair_dofs(nodes)
+
+    @property
+    def label(self) -> str:
+        """Name of the pair."""
+        return self._label
+
+    @property
+    def n_rows(self) -> int:
+        """One row per surface node."""
+        return int(self._rows.size)
+
+    @property
+    def row_nodes(self) -> IntArray:
+        """Global node of each row. *Shape:* ``(n_rows,)``."""
+        return self._rows
+
+    @property
+    def is_time_dependent(self) -> bool:
+        """Contact does not depend on time explicitly."""
+        return False
+
+    @property
+    def has_pairs(self) -> bool:
+        """Whether the step has any pair."""
+        return bool(self._nodes.shape[0])
+
+    def _local(self, q: FloatArray) -> FloatArray:
+        """Pair coordinates. *Shape:* ``(n_pairs, 2 k)``."""
+        return gather_pair_coordinates(q.reshape(-1, 2), self._nodes)
+
+    def _rows_matrix(self, g: FloatArray) -> sp.spmatrix:
+        """Per-pair gradient rows ``(n_pairs, r, 2k)`` as a ``(n_rows, n_dofs)`` matrix."""
+        return rows_matrix(g, self._pair_rows, self._dofs, self.n_rows, self._n_dofs)
+
+    def _empty(self) -> sp.spmatrix:
+        return sp.csr_matrix((self.n_rows, self._n_dofs))
+
+
+__all__ = ["SurfaceRows"]
