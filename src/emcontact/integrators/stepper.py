@@ -87,7 +87,8 @@ class Stepper:
         pat = self.assembler.pattern
         self._K_rows = np.repeat(np.arange(pat.n, dtype=np.int64), np.diff(pat.indptr))
         self._diag_pos = pattern_positions(pat, np.arange(pat.n), np.arange(pat.n))
-        self._abs_mass = abs(model.mass)
+        # row sums of |M|: the size of the mass terms that cancel in the inertia residual
+        self._mass_rows = np.asarray(abs(model.mass).sum(axis=1)).ravel()
         # stiffness scale for the rounding floor of f_int: positions carry eps |u| each
         u0 = np.zeros(model.n_dofs)
         _, K0, _ = self.assembler.assemble(ForceMode.ENDPOINT, u0, u0, True)
@@ -289,7 +290,7 @@ class Stepper:
             # c_M ~ 1/dt^2 the inertia term is a difference of terms of size c_M |M| |d|, and
             # f_int carries about |K| eps |u| from the rounding of the nodal positions
             noise = _ROUNDING * (
-                co.c_mass * float(np.linalg.norm(self._abs_mass @ (np.abs(d) + np.abs(co.d_hat))))
+                co.c_mass * float(np.linalg.norm(self._mass_rows * (np.abs(d) + np.abs(co.d_hat))))
                 + f_ref
                 + co.w_new * self._k_scale * float(np.abs(u_n + d).max(initial=0.0))
             )
