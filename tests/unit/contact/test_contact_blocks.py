@@ -1,0 +1,91 @@
+"""The assembled 2D contact blocks (mortar and NTS) on two overlapping rings: the block force
+matrix is a directional discrete gradient with no net force or torque, its Jacobian and force
+tangent match finite differences, and the step definition is one function at both ends."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from emcontact.assembly.internal_force import ForceMode
+from emcontact.scenario.build import build_model
+from emcontact.scenario.load import scenario_from_dict
+
+
+def _blocks(method: str):
+    def ring(name, cx):
+        return {"name": name,
+                "mesh": {"generator": "ring", "center": [cx, 0.3], "inner_radius": 1.5,
+                         "outer_radius": 2.0, "cells_around": 16, "cells_through": 1},
+                "material": {"model": "neo_hookean", "youngs_modulus": 1.0,
+                             "poisson_ratio": 0.3, "density": 1.0}}  # fmt: skip
+
+    sc = scenario_from_dict({
+        "simulation": {"time_step": 0.1, "end_time": 1.0},
+        "body": [ring("a", -1.9), ring("b", 1.9)],
+        "contact": [{"nonmortar": "a.outer", "mortar": "b.outer", "method": method}],
+    })  # fmt: skip
+    model = build_model(sc)
+    return model, model.contacts[0].constraint
+
+
+def _states(model, rng, amp):
+    X = model.reference.ravel()
+    q_n = X + 0.02 * rng.standard_normal(X.size)
+    q_1 = q_n + amp * rng.standard_normal(X.size)
+    return q_n, q_1
+
+
+@pytest.mark.parametrize("method", ["mortar", "node_to_segment"])
+def test_block_discrete_gradient_is_directional_and_momentum_free(method, rng) -> None:
+    model, c = _blocks(method)
+    for _ in range(10):
+        q_n, q_1 = _states(model, rng, 0.05)
+        c.begin_step(q_n, q_1)
+        F = c.force_matrix(q_n, q_1, ForceMode.DISCRETE_GRADIENT).toarray()
+        dphi = c.values(q_1) - c.values(q_n)
+        scale = np.abs(F).sum(axis=1) * np.abs(q_1 - q_n).max() + np.abs(dphi)
+        assert np.all(np.abs(F @ (q_1 - q_n) - dphi) <= 1e-12 * (scale + 1e-300))
+        z = (0.5 * (q_n + q_1)).reshape(-1, 2)
+        for row in F:
+            f = row.reshape(-1, 2)
+            s = np.abs(f).sum() + 1e-300
+            assert np.abs(f.sum(axis=0)).max() <= 1e-13 * s
+            torque = np.sum(z[:, 0] * f[:, 1] - z[:, 1] * f[:, 0])
+            assert abs(torque) <= 1e-13 * s * np.abs(z).max()
+    assert np.abs(F).sum() > 0  # the rings really overlap in projection
+
+
+@pytest.mark.parametrize("method", ["mortar", "node_to_segment"])
+def test_block_jacobian_matches_finite_differences(method, rng) -> None:
+    model, c = _blocks(method)
+    q_n, q_1 = _states(model, rng, 0.02)
+    c.begin_step(q_n, q_1)
+    G = c.jacobian(q_1).toarray()
+    h = 1e-7
+    cols = np.flatnonzero(np.abs(G).sum(axis=0))
+    for j in cols:
+        e = np.zeros_like(q_1)
+        e[j] = h
+        fd = (c.values(q_1 + e) - c.values(q_1 - e)) / (2 * h)
+        assert np.abs(fd - G[:, j]).max() <= 1e-6 * np.abs(G).max()
+
+
+@pytest.mark.parametrize("mode", list(ForceMode))
+@pytest.mark.parametrize("method", ["mortar", "node_to_segment"])
+def test_block_force_tangent_matches_finite_differences(method, mode, rng) -> None:
+    model, c = _blocks(method)
+    q_n, q_1 = _states(model, rng, 0.02)
+    c.begin_step(q_n, q_1)
+    lam = rng.uniform(0.5, 1.5, c.n_rows)
+    T = c.force_tangent(q_n, q_1, lam, mode).toarray()
+    h = 1e-6
+    cols = np.flatnonzero(np.abs(T).sum(axis=0))
+    assert cols.size
+    for j in cols:
+        e = np.zeros_like(q_1)
+        e[j] = h
+        fp = c.force_matrix(q_n, q_1 + e, mode).T @ lam
+        fm = c.force_matrix(q_n, q_1 - e, mode).T @ lam
+        fd = (fp - fm) / (2 * h)
+        assert np.abs(fd - T[:, j]).max() <= 1e-5 * np.abs(T).max()
