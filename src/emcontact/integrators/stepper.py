@@ -330,7 +330,7 @@ class Stepper:
                 lam_c[active] += scale * dx[n + m_b :]
             dq_norm = float(np.linalg.norm(dq))
             it += 1
-            want_tangent = dq_norm > 1e3 * opts.increment_tolerance * self._L
+            want_tangent = dq_norm > 10.0 * opts.increment_tolerance * self._L
         work = float((f_ext + f_b) @ d)
         return _Solution(d, lam, lam_c, it, R_norm, f_ref, phi_norm, work)
 
