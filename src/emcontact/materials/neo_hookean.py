@@ -69,44 +69,34 @@ def _det(A: FloatArray) -> float:
 
 
 @_jit
-def _cofactor(A: FloatArray, cof_out: FloatArray) -> None:
-    """Cofactor matrix ``cof(A) = det(A) A^-T`` of a (2, 2) or (3, 3) matrix."""
+def _cofactor_entry(A: FloatArray, i: int, j: int) -> float:
+    """Entry (i, j) of ``cof(A)`` (as :func:`_cofactor`), without a work array."""
     if A.shape[0] == 2:
-        cof_out[0, 0] = A[1, 1]
-        cof_out[0, 1] = -A[1, 0]
-        cof_out[1, 0] = -A[0, 1]
-        cof_out[1, 1] = A[0, 0]
-        return
-    for i in range(3):
-        i1 = (i + 1) % 3
-        i2 = (i + 2) % 3
-        for j in range(3):
-            j1 = (j + 1) % 3
-            j2 = (j + 2) % 3
-            cof_out[i, j] = A[i1, j1] * A[i2, j2] - A[i1, j2] * A[i2, j1]
+        return float(A[1 - i, 1 - j] if i == j else -A[1 - i, 1 - j])
+    i1 = (i + 1) % 3
+    i2 = (i + 2) % 3
+    j1 = (j + 1) % 3
+    j2 = (j + 2) % 3
+    return float(A[i1, j1] * A[i2, j2] - A[i1, j2] * A[i2, j1])
 
 
 @_jit
 def _inverse(A: FloatArray, det: float, inv_out: FloatArray) -> None:
     """Inverse ``A^-1 = cof(A)^T / det`` of a (2, 2) or (3, 3) matrix with ``det = det A``."""
     dim = A.shape[0]
-    cof = np.empty((dim, dim))
-    _cofactor(A, cof)
     for i in range(dim):
         for j in range(dim):
-            inv_out[i, j] = cof[j, i] / det
+            inv_out[i, j] = _cofactor_entry(A, j, i) / det
 
 
 @_jit
 def _det_jump(Cbar: FloatArray, M: FloatArray) -> float:
     """``det(Cbar + M/2) - det(Cbar - M/2) = cof(Cbar):M (+ det(M)/4 if dim = 3)``, exactly."""
     dim = Cbar.shape[0]
-    cof = np.empty((dim, dim))
-    _cofactor(Cbar, cof)
     jump = 0.0
     for i in range(dim):
         for j in range(dim):
-            jump += cof[i, j] * M[i, j]
+            jump += _cofactor_entry(Cbar, i, j) * M[i, j]
     if dim == 3:
         jump += 0.25 * _det(M)
     return jump
