@@ -62,6 +62,15 @@ class NodalConstraint:
         s = np.array([ramp_factor(t, float(r)) for r in self.ramp_time]) if self.n_rows else 0.0
         return self.reference + s * self.displacement
 
+    def rate(self, t: float) -> FloatArray:
+        """Prescribed velocity ds/dt u at time t (the ramp's slope before its end, then 0).
+
+        *Shape:* ``(n_rows,)``.
+        """
+        ramping = (self.ramp_time > 0.0) & (t < self.ramp_time * (1.0 - 1e-12))
+        slope = np.divide(1.0, self.ramp_time, out=np.zeros_like(self.ramp_time), where=ramping)
+        return slope * self.displacement
+
     def values(self, q: FloatArray, t: float = 0.0) -> FloatArray:
         """Phi(q, t) = q[dofs] - target(t)."""
         return q[self.dofs] - self.target(t)

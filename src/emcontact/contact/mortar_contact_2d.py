@@ -32,6 +32,9 @@ from emcontact.contact.pairs import gather_pair_coordinates, mortar_pair_nodes
 from emcontact.contact.rows import SurfaceRows
 from emcontact.contact.search import candidate_segment_pairs
 
+SLIVER = 1e-6
+"""Rows whose overlap weight D_A is below this fraction of int N_A are not evaluated."""
+
 
 def fd_pair_tangent(
     grad: Callable[[FloatArray], FloatArray], local: FloatArray, lam_pairs: FloatArray
@@ -90,6 +93,8 @@ class MortarContact2D(SurfaceRows):
         self._margin = float(margin)
         self._L = float(length_scale)
         self._thickness = float(thickness)
+        # int N_A over the nonmortar facets of each row (set from q_n in begin_step)
+        self._tributary = np.zeros(self.n_rows)
         self._set_pairs(np.empty((0, 2), dtype=np.int64))
 
     # -- step definition --------------------------------------------------------------------
@@ -109,6 +114,11 @@ class MortarContact2D(SurfaceRows):
     def begin_step(self, q_n: FloatArray, q_guess: FloatArray) -> None:
         """Candidate pairs from the boxes of both configurations, inflated by the margin."""
         self._set_pairs(self._candidates(q_n, q_guess, self._margin))
+        x = q_n.reshape(-1, 2)
+        half = 0.5 * np.linalg.norm(x[self._s[:, 1]] - x[self._s[:, 0]], axis=1)
+        self._tributary = rows_sum(
+            np.repeat(half[:, None], 2, axis=1), self._row_of[self._s], self.n_rows
+        )
 
     def covers(self, q_1: FloatArray) -> bool:
         """True if every pair whose boxes touch at q_1 is among the step's candidates."""
@@ -174,8 +184,11 @@ class MortarContact2D(SurfaceRows):
         return rows_sum(n_ab.sum(axis=2), self._pair_rows, self.n_rows)
 
     def evaluable(self, q: FloatArray) -> BoolArray:
-        """Rows with a non-empty overlap (D_A > 0)."""
-        return self.weights(q) > 0.0
+        """Rows whose overlap is more than a sliver: D_A > 1e-6 of the row's own length.
+
+        A sliver row would carry a near-zero Jacobian row (a near-singular Newton matrix).
+        """
+        return self.weights(q) > SLIVER * self._tributary
 
     def tolerance(self, q: FloatArray, relative: float) -> FloatArray:
         """Tolerance relative * L * D_A: a gap of relative * L, weighted like Phi_A."""

@@ -30,8 +30,8 @@ from emcontact.contact.rows import SurfaceRows
 from emcontact.contact.search import candidate_segment_pairs
 
 XI_HYSTERESIS = 0.1
-"""How far (a fraction of its length) a node may slide past its segment's end before the
-segment is chosen again."""
+"""How far (a fraction of its length) a node may lie past a segment's end and still use it:
+the widening of the segment choice, and how far a node slides before it changes segment."""
 
 
 class NodeToSegmentContact2D(SurfaceRows):
@@ -82,11 +82,24 @@ class NodeToSegmentContact2D(SurfaceRows):
         x = q.reshape(-1, 2)
         xs, segs = x[self._rows], x[self._m]
         near = candidate_segment_pairs(xs[:, None, :], segs, self._margin)
-        return closest_segments(xs, segs, near)
+        # the widened range also catches nodes below a concave master vertex, which lie
+        # outside the [0, 1] range of both neighbouring segments
+        return closest_segments(xs, segs, near, xi_tolerance=XI_HYSTERESIS)
 
     def begin_step(self, q_n: FloatArray, q_guess: FloatArray) -> None:
-        """Master segment of every slave node, chosen at the guess of q_{n+1}."""
-        self._set_selection(self._select(q_guess))
+        """Master segment of every slave node, chosen at the guess of q_{n+1}.
+
+        A node keeps its previous segment while it stays within ``XI_HYSTERESIS`` of it, so
+        that a node in contact near a vertex does not switch segments back and forth.
+        """
+        new = self._select(q_guess)
+        old = self._seg
+        if self.has_pairs:
+            xi = np.full(self.n_rows, np.inf)
+            xi[self._pair_rows[:, 0]] = nts_convective_coordinates(self._local(q_guess))
+            keep = (old >= 0) & (xi >= -XI_HYSTERESIS) & (xi <= 1.0 + XI_HYSTERESIS)
+            new = np.where(keep, old, new)
+        self._set_selection(new)
 
     def covers(self, q_1: FloatArray) -> bool:
         """False if a node left its segment at q_1 and penetrates another one.

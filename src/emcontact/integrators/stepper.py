@@ -16,6 +16,7 @@ t_{n+1}: Phi_A = 0 and lambda_A >= 0 on the active rows, Phi_A >= -tol_A elsewhe
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 
 import numpy as np
@@ -26,6 +27,7 @@ from emcontact._typing import BoolArray, FloatArray
 from emcontact.assembly.internal_force import ForceMode
 from emcontact.assembly.sparsity import pattern_positions
 from emcontact.assembly.system import InternalForceAssembler
+from emcontact.constraints.nodal import NodalConstraint
 from emcontact.errors import SolverError
 from emcontact.integrators.base import Scheme, State, StepCoefficients
 from emcontact.model import Model
@@ -335,9 +337,26 @@ class Stepper:
         return _Solution(d, lam, lam_c, it, R_norm, f_ref, phi_norm, work)
 
     # -- impact ---------------------------------------------------------------------------
+    def _kick_direction(self, w: FloatArray) -> FloatArray:
+        """Velocity change u of an impulse w that respects the bilateral constraints.
+
+        Solves [M G^T; G 0] [u; mu] = [w; 0] (G of the held/prescribed rows, constant), i.e.
+        u = M^-1 w without supports; held and prescribed dofs get no kick.
+        """
+        n = self.model.n_dofs
+        if self._mass_lu is None:
+            if self.model.constraints:
+                G = sp.vstack([c.jacobian(self.model.q0, 0.0) for c in self.model.constraints])
+                A = sp.bmat([[self.model.mass, G.T], [G, None]], format="csc")
+            else:
+                A = self.model.mass.tocsc()
+            self._mass_lu = spla.splu(A)
+        rhs = np.concatenate([w, np.zeros(self.model.n_constraint_rows)])
+        return np.asarray(self._mass_lu.solve(rhs)[:n])
+
     def _restore_impact_energy(
         self, q1: FloatArray, v1: FloatArray, lam_c: FloatArray, phi_n: FloatArray,
-        active: BoolArray,
+        active: BoolArray, energy_scale: float,
     ) -> tuple[FloatArray, float]:  # fmt: skip
         """Velocity update v += alpha M^-1 w, w = sum_A lambda_A Phi_A(q_n) grad Phi_A(q_{n+1}).
 
@@ -348,8 +367,9 @@ class Stepper:
         the two roots the one of smaller magnitude is taken (none exists if the kinetic energy
         along u cannot give up -loss; then nothing is changed). w is a combination of constraint
         gradients at q_{n+1}, which have no net force and no torque about q_{n+1} (invariance of
-        Phi), so both momenta are unchanged; positions are not touched, so the gaps at t_{n+1}
-        stay closed.
+        Phi), so both momenta are unchanged (held supports excepted: they take no kick);
+        positions are not touched, so the gaps at t_{n+1} stay closed. Losses at rounding level
+        (persistent contact) are left alone.
         """
         restored = 0.0
         for sl, blk in zip(self._contact_slices(), self.model.contacts, strict=True):
@@ -358,13 +378,12 @@ class Stepper:
             act = active[sl]
             weight = np.where(act, lam_c[sl] * phi_n[sl], 0.0)
             loss = float(weight.sum())
-            rows = np.flatnonzero(weight != 0.0)
-            if loss == 0.0 or rows.size == 0:
+            if loss == 0.0:
                 continue
-            w = blk.constraint.jacobian(q1).T @ (weight * np.sign(loss))
-            if self._mass_lu is None:
-                self._mass_lu = spla.splu(self.model.mass.tocsc())
-            u = self._mass_lu.solve(w)
+            if abs(loss) <= 100.0 * np.finfo(np.float64).eps * energy_scale:
+                continue  # rounding-level loss (persistent contact): nothing to restore
+            w = blk.constraint.jacobian(q1).T @ weight
+            u = self._kick_direction(w)
             a = float(u @ (self.model.mass @ u))
             b = float(v1 @ w)
             disc = b * b + 2.0 * a * loss
@@ -375,6 +394,30 @@ class Stepper:
             v1 = v1 + alpha * u
             restored += loss
         return v1, restored
+
+    def _prescribed_velocities(self, new: State) -> tuple[State, float]:
+        """Set the velocity of prescribed-motion dofs to the motion's own rate at t_{n+1}.
+
+        The midpoint-type update v_{n+1} = 2 d / dt - v_n leaves a constrained dof alternating
+        in sign once its prescribed rate changes (at the end of a ramp); the exact rate is
+        imposed instead. The kinetic energy this changes is work done by the prescribed motion
+        and is added to the step's work. The Newmark family keeps its own update.
+        """
+        if not self.scheme.is_dynamic or self.scheme.needs_acceleration:
+            return new, 0.0
+        v = new.v
+        changed = False
+        for c in self.model.constraints:
+            if isinstance(c, NodalConstraint) and c.is_time_dependent:
+                if not changed:
+                    v = v.copy()
+                    changed = True
+                v[c.dofs] = c.rate(new.t)
+        if not changed:
+            return new, 0.0
+        M = self.model.mass
+        dT = 0.5 * float(v @ (M @ v)) - 0.5 * float(new.v @ (M @ new.v))
+        return dataclasses.replace(new, v=v), dT
 
     # -- the step -------------------------------------------------------------------------
     def step(self, state: State, dt: float) -> tuple[State, StepReport]:
@@ -398,6 +441,7 @@ class Stepper:
             active = (active | (phi_p < -tol_p)) & ev_p
         sol = None
         as_it = 0
+        newton_total = 0
         while True:
             as_it += 1
             if as_it > self.max_active_set_iterations:
@@ -405,6 +449,7 @@ class Stepper:
                     f"active set did not settle in {self.max_active_set_iterations} solves"
                 )
             sol = self._newton(state, co, dt, d, lam, lam_c, active)
+            newton_total += sol.iterations
             d, lam, lam_c = sol.d, sol.lam, sol.lam_c
             if not n_c:
                 break
@@ -433,14 +478,16 @@ class Stepper:
             phi_n = np.concatenate([blk.constraint.values(state.q) for blk in self.model.contacts])
             loss = float(lam_c[active] @ phi_n[active])
             v1 = new.v
-            if sch.force_mode is not ForceMode.ENDPOINT and sch.is_dynamic:
-                v1, restored = self._restore_impact_energy(q1, v1, lam_c, phi_n, active)
+            if sch.force_mode is ForceMode.DISCRETE_GRADIENT:
+                scale = 0.5 * float(v1 @ (self.model.mass @ v1)) + abs(loss)
+                v1, restored = self._restore_impact_energy(q1, v1, lam_c, phi_n, active, scale)
             gaps = self.contact_gaps(q1)
             min_gap = float(np.nanmin(gaps)) if np.any(np.isfinite(gaps)) else float("nan")
             new = State(new.step, new.t, new.q, v1, new.lam, new.a, new.r, lam_c, active)
+        new, prescribed_work = self._prescribed_velocities(new)
         report = StepReport(
-            sol.iterations, sol.residual_norm, sol.residual_reference, sol.constraint_norm,
-            sol.work, int(active.sum()), as_it, min_gap, loss, restored,
+            newton_total, sol.residual_norm, sol.residual_reference, sol.constraint_norm,
+            sol.work + prescribed_work, int(active.sum()), as_it, min_gap, loss, restored,
         )  # fmt: skip
         return new, report
 

@@ -180,6 +180,9 @@ def _contact_blocks(
         mo = bodies[c.mortar_body]
         s = _surface(nm, c.nonmortar_set, f"contact[{i}].nonmortar")
         m = _surface(mo, c.mortar_set, f"contact[{i}].mortar")
+        for key, facets in ((f"contact[{i}].nonmortar", s), (f"contact[{i}].mortar", m)):
+            if facets.shape[0] == 0:
+                raise ScenarioError(key, "the contact surface has no facets")
         label = f"{c.nonmortar} -> {c.mortar}"
         lengths = np.linalg.norm(X[s[:, 1]] - X[s[:, 0]], axis=1)
         lengths_m = np.linalg.norm(X[m[:, 1]] - X[m[:, 0]], axis=1)
@@ -255,14 +258,14 @@ def build_model(scenario: Scenario) -> Model:
             loads.append(DeadLoad(f.ravel(), tr.ramp_time, f"{spec.name}.{tr.facet_set}"))
     constraints = _nodal_constraints(bodies, dim, X)
     v_flat = v0.ravel()
+    q0 = X.ravel().copy()
     for c in constraints:
-        # constrained dofs start with the velocity of their constraint: zero where held, the
-        # ramp rate where a motion is prescribed (a ramp of length 0 is a jump at t = 0)
+        # constrained dofs start on their constraint with its velocity: at rest where held,
+        # with the ramp rate where a motion is prescribed; a ramp of length 0 applies the whole
+        # displacement at t = 0 (the set starts displaced, at rest)
         assert isinstance(c, NodalConstraint)
-        rate = np.divide(
-            c.displacement, c.ramp_time, out=np.zeros_like(c.displacement), where=c.ramp_time > 0
-        )
-        v_flat[c.dofs] = rate
+        v_flat[c.dofs] = c.rate(0.0)
+        q0[c.dofs] = c.target(0.0)
     L = float(np.linalg.norm(X.max(axis=0) - X.min(axis=0)))
     contacts = _contact_blocks(scenario.contacts, {b.name: b for _, b in bodies}, X, L)
     return Model(
@@ -272,7 +275,7 @@ def build_model(scenario: Scenario) -> Model:
         mass=dof_mass_matrix(node_mass.tocsr(), dim),
         constraints=tuple(constraints),
         loads=tuple(loads),
-        q0=X.ravel().copy(),
+        q0=q0,
         v0=v_flat,
         contacts=contacts,
     )
