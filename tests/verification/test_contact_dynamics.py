@@ -120,3 +120,64 @@ def test_persistent_contact_conserves_energy_and_momenta() -> None:
     assert np.ptp(h["strain_energy"]) > 0.01 * E[0]  # it vibrates
     assert dE <= 1e-10
     assert dL <= 1e-12 and dJ <= 1e-12
+
+
+def test_impact_on_a_held_base_keeps_the_support_still_and_the_energy() -> None:
+    """The energy-consistent update must not move held dofs (it solves with the supports)."""
+    sc = scenario_from_dict({
+        "simulation": {"time_step": 0.01, "end_time": 0.6, "output_every": 0},
+        "body": [
+            {"name": "block", "mesh": {"generator": "rectangle", "origin": [0.1, 1.05],
+                                       "size": [0.8, 0.5], "cells": [4, 2]},
+             "material": {"model": "neo_hookean", "youngs_modulus": 100.0,
+                          "poisson_ratio": 0.3, "density": 1.0},
+             "initial_velocity": [0.0, -1.0]},
+            {"name": "base", "mesh": {"generator": "rectangle", "size": [1.0, 1.0],
+                                      "cells": [3, 2]},
+             "material": {"model": "neo_hookean", "youngs_modulus": 100.0,
+                          "poisson_ratio": 0.3, "density": 1.0},
+             "fixed": ["bottom"]},
+        ],
+        "contact": [{"nonmortar": "block.bottom", "mortar": "base.top"}],
+    })  # fmt: skip
+    from emcontact.scenario.build import build
+    from emcontact.simulation import run
+
+    problem = build(sc)
+    res = run(problem.model, problem.scheme, problem.settings)
+    assert res.completed, res.message
+    h = res.history
+    assert h["impact_energy_restored"].sum() > 0  # an impact happened and was treated
+    held = problem.model.constraints[0].dofs
+    assert np.abs(res.final_state.v[held]).max() == 0.0
+    E = h["total_energy"]
+    dE = np.abs(E - E[0]).max() / E[0]
+    print(f"\nimpact on a held base: energy {dE:.2e} (tol 1e-8), held dofs at rest")
+    assert dE <= 1e-8
+
+
+def test_prescribed_motion_keeps_its_rate_and_balances_the_work() -> None:
+    sc = scenario_from_dict({
+        "simulation": {"time_step": 0.01, "end_time": 0.5, "output_every": 0},
+        "body": [{"name": "bar", "mesh": {"generator": "rectangle", "size": [4.0, 1.0],
+                                          "cells": [8, 2]},
+                  "material": {"model": "neo_hookean", "youngs_modulus": 100.0,
+                               "poisson_ratio": 0.3, "density": 1.0},
+                  "fixed": ["left"],
+                  "prescribed": [{"node_set": "right", "displacement": [0.5, 0.0],
+                                  "ramp_time": 0.2}]}],
+    })  # fmt: skip
+    from emcontact.scenario.build import build
+    from emcontact.simulation import run
+
+    problem = build(sc)
+    res = run(problem.model, problem.scheme, problem.settings)
+    assert res.completed, res.message
+    h = res.history
+    c = problem.model.constraints[0]
+    moving = c.dofs[c.displacement != 0.0]
+    assert np.abs(res.final_state.v[moving]).max() == 0.0  # at rest after the ramp, no flip
+    balance = h["total_energy"] - h["external_work"]
+    err = np.abs(balance - balance[0]).max() / np.abs(h["total_energy"]).max()
+    print(f"\nprescribed motion: energy balance E - W {err:.2e} (tol 1e-10)")
+    assert err <= 1e-10
