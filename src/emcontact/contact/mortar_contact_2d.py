@@ -43,15 +43,20 @@ def fd_pair_tangent(
 
     Args:
         grad: Maps pair coordinates ``(n_pairs, c)`` to gradients ``(n_pairs, r, c)``.
-        local: Pair coordinates. *Shape:* ``(n_pairs, c)``.
+        local: Mortar pair coordinates [x1, x2, y1, y2]. *Shape:* ``(n_pairs, 8)``.
         lam_pairs: Multipliers of each pair's rows. *Shape:* ``(n_pairs, r)``.
 
     Returns:
         *Shape:* ``(n_pairs, c, c)``; entry (p, i, j) = d(sum_A lam_A G_Ai)/dq_j.
     """
     n_p, c = local.shape
-    scale = np.abs(local).max(axis=1, initial=1.0)[:, None]
-    h = 1e-6 * scale
+    # step relative to the pair's own size (its segment lengths), not to its distance from the
+    # origin: pair coordinates are [x1, x2, y1, y2]
+    x = local.reshape(n_p, -1, 2)
+    size = np.maximum(
+        np.linalg.norm(x[:, 1] - x[:, 0], axis=1), np.linalg.norm(x[:, -1] - x[:, -2], axis=1)
+    )
+    h = 1e-6 * np.where(size > 0.0, size, 1.0)[:, None]
     out = np.empty((n_p, c, c))
     for j in range(c):
         e = np.zeros_like(local)

@@ -122,14 +122,6 @@ class Stepper:
         out = [c.constraint.gaps(q) for c in self.model.contacts]
         return np.concatenate(out) if out else np.zeros(0)
 
-    def contact_pressures(self, q: FloatArray, lam_c: FloatArray) -> FloatArray:
-        """Contact pressures of all contact rows."""
-        out = [
-            c.constraint.pressures(q, lam_c[sl])
-            for sl, c in zip(self._contact_slices(), self.model.contacts, strict=True)
-        ]
-        return np.concatenate(out) if out else np.zeros(0)
-
     # -- pieces ---------------------------------------------------------------------------
     def _constraint_terms(
         self,
