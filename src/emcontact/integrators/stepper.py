@@ -132,21 +132,27 @@ class Stepper:
         active: BoolArray,
         t1: float,
         want_tangent: bool = True,
-    ) -> tuple[FloatArray, FloatArray, FloatArray, list[_RowBlock], list[sp.spmatrix]]:
+    ) -> tuple[
+        FloatArray, FloatArray, FloatArray, FloatArray, list[_RowBlock], list[sp.spmatrix]
+    ]:
         """Constraint forces, residuals, matrices and tangents of one Newton iterate.
 
-        Returns F^T lambda of the bilateral and of the contact rows, Phi of the enforced rows,
-        their F and G (as :class:`_RowBlock`, enforced rows marked) and the force tangents.
+        Returns F^T lambda of the bilateral and of the contact rows, Phi of the enforced rows and
+        their tolerances (increment_tolerance * L for nodal rows, the block's own tolerance for
+        contact rows, whose Phi is a weighted gap), their F and G (as :class:`_RowBlock`,
+        enforced rows marked) and the force tangents.
         """
         mode = self.scheme.force_mode
         f_b = np.zeros(self.model.n_dofs)
         f_k = np.zeros(self.model.n_dofs)
-        phis, blocks, Ts = [], [], []
+        phis, tols, blocks, Ts = [], [], [], []
+        rel = self.options.increment_tolerance
         for k, c in enumerate(self.model.constraints):
             lk = lam[self._row_offsets[k] : self._row_offsets[k + 1]]
             F = c.force_matrix(q_n, q1, mode)
             f_b += F.T @ lk
             phis.append(c.values(q1, t1))
+            tols.append(np.full(c.n_rows, rel * self._L))
             if want_tangent:
                 blocks.append(_RowBlock(F, c.jacobian(q1, t1), None))
                 T = c.force_tangent(q_n, q1, lk, mode)
@@ -161,13 +167,15 @@ class Stepper:
             F = c.force_matrix(q_n, q1, mode)
             f_k += F.T @ lk
             phis.append(c.values(q1)[act])
+            tols.append(c.tolerance(q1, rel)[act])  # rows in their own units (e.g. gap x length)
             if want_tangent:
                 blocks.append(_RowBlock(F, c.jacobian(q1), act))
                 T = c.force_tangent(q_n, q1, lk, mode)
                 if T is not None:
                     Ts.append(T)
         phi = np.concatenate(phis) if phis else np.zeros(0)
-        return f_b, f_k, phi, blocks, Ts
+        tol = np.concatenate(tols) if tols else np.zeros(0)
+        return f_b, f_k, phi, tol, blocks, Ts
 
     def _newton_matrix(
         self, K: sp.csr_matrix, co: StepCoefficients, blocks: list[_RowBlock],
@@ -263,7 +271,7 @@ class Stepper:
             if bad is not None:
                 raise StepFailedError(f"inverted element in body {bad.body!r}, cell {bad.cell}")
             inertia = co.c_mass * (self.model.mass @ (d - co.d_hat)) if co.c_mass else 0.0
-            f_b, f_k, phi, blocks, Ts = self._constraint_terms(
+            f_b, f_k, phi, phi_tol, blocks, Ts = self._constraint_terms(
                 state.q, q1, lam, lam_c, active, t1, want_tangent
             )
             R = inertia + co.w_new * (f_int - f_ext - f_b - f_k)
@@ -289,12 +297,17 @@ class Stepper:
                 + co.w_new * self._k_scale * float(np.abs(u_n + d).max(initial=0.0))
             )
             res_ok = R_norm <= max(opts.residual_tolerance * f_ref, noise)
-            phi_ok = phi_norm <= opts.increment_tolerance * self._L
+            phi_ok = bool(np.all(np.abs(phi) <= phi_tol)) if m else True
             # the predictor itself counts as converged when R is at rounding level there
             inc_ok = dq_norm <= opts.increment_tolerance * self._L or (it == 0 and R_norm <= noise)
             # at the floating-point floor (positions carry eps |x|) R stops decreasing while
             # the increments are already below tolerance: that iterate is converged
-            stalled = it >= 2 and R_norm >= 0.5 * R_prev and R_prev_stalled_ok
+            stalled = (
+                it >= 2
+                and R_norm >= 0.5 * R_prev
+                and R_prev_stalled_ok
+                and R_norm <= 1e3 * max(opts.residual_tolerance * f_ref, noise)
+            )
             if (res_ok or stalled) and phi_ok and inc_ok:
                 break
             if not want_tangent:

@@ -13,14 +13,17 @@ class NewtonOptions:
 
     * ||R|| <= residual_tolerance * F_ref, with F_ref the largest norm among the terms that
       balance in R (inertia, internal, external and constraint forces), and
-    * ||Phi|| <= increment_tolerance * L and the last increment ||dq|| <= increment_tolerance * L,
-      with L the diagonal of the model's reference bounding box. The increment test also passes
-      for the predictor itself when ||R|| is at rounding level there.
+    * |Phi_r| <= increment_tolerance * L for every enforced nodal row and
+      |Phi_A| <= increment_tolerance * L * w_A for every active contact row (its weight w_A:
+      D_A for mortar, |a| for NTS, since those Phi are weighted gaps), and the last increment
+      ||dq|| <= increment_tolerance * L, with L the diagonal of the model's reference bounding
+      box. The increment test also passes for the predictor itself when ||R|| is at rounding
+      level there.
 
     The residual test passes too when ||R|| is below the rounding error of its own evaluation
     (about 100 eps times the size of the terms that cancel in it), or when ||R|| has stopped
     decreasing (less than a factor 2 over the last iteration) while the last two increments were
-    already below the increment tolerance: positions carry a rounding error eps |x|, so a body
+    already below the increment tolerance and ||R|| is within 1e3 of that bound: positions carry a rounding error eps |x|, so a body
     that has travelled far cannot reduce R below eps |x| E h, and further iterations would only
     repeat the same iterate.
 
