@@ -23,9 +23,9 @@ class NewtonOptions:
     The residual test passes too when ||R|| is below the rounding error of its own evaluation
     (about 100 eps times the size of the terms that cancel in it), or when ||R|| has stopped
     decreasing (less than a factor 2 over the last iteration) while the last two increments were
-    already below the increment tolerance and ||R|| is within 1e3 of that bound: positions carry a rounding error eps |x|, so a body
-    that has travelled far cannot reduce R below eps |x| E h, and further iterations would only
-    repeat the same iterate.
+    already below the increment tolerance and ||R|| is within 1e3 of that bound: positions carry
+    a rounding error eps |x|, so a body that has travelled far cannot reduce R below
+    eps |x| E h, and further iterations would only repeat the same iterate.
 
     Attributes:
         residual_tolerance: Relative force tolerance.
