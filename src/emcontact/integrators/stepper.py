@@ -132,9 +132,7 @@ class Stepper:
         active: BoolArray,
         t1: float,
         want_tangent: bool = True,
-    ) -> tuple[
-        FloatArray, FloatArray, FloatArray, FloatArray, list[_RowBlock], list[sp.spmatrix]
-    ]:
+    ) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray, list[_RowBlock], list[sp.spmatrix]]:
         """Constraint forces, residuals, matrices and tangents of one Newton iterate.
 
         Returns F^T lambda of the bilateral and of the contact rows, Phi of the enforced rows and
