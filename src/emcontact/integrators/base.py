@@ -40,6 +40,8 @@ class State:
         contact_lam: Multipliers of all contact rows (zero where inactive).
             *Shape:* ``(n_contact_rows,)``.
         contact_active: Active set at t_n. *Shape:* ``(n_contact_rows,)``.
+        v_mean: Mean velocity (q_n - q_{n-1}) / dt of the step that ended at t_n (midpoint-type
+            schemes; only Newton's starting guess uses it). *Shape:* ``(n_dofs,)``.
     """
 
     step: int
@@ -51,6 +53,7 @@ class State:
     r: FloatArray | None = None
     contact_lam: FloatArray | None = None
     contact_active: BoolArray | None = None
+    v_mean: FloatArray | None = None
 
 
 @dataclass(frozen=True)

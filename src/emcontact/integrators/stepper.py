@@ -486,7 +486,7 @@ class Stepper:
                 v1, restored = self._restore_impact_energy(q1, v1, lam_c, phi_n, active, scale)
             gaps = self.contact_gaps(q1)
             min_gap = float(np.nanmin(gaps)) if np.any(np.isfinite(gaps)) else float("nan")
-            new = State(new.step, new.t, new.q, v1, new.lam, new.a, new.r, lam_c, active)
+            new = dataclasses.replace(new, v=v1, contact_lam=lam_c, contact_active=active)
         new, prescribed_work = self._prescribed_velocities(new)
         report = StepReport(
             newton_total, sol.residual_norm, sol.residual_reference, sol.constraint_norm,
