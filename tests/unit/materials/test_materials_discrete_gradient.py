@@ -19,31 +19,16 @@ from emcontact.materials import (
     material_tangent,
     pk2_stress,
 )
+from tests.unit.materials.samples import (
+    DIMS,
+    LAM,
+    MODELS,
+    MU,
+    random_F,
+    right_cauchy_green,
+)
 
-LAM, MU = 1.7, 0.9
-MODELS = [MODEL_SVK, MODEL_NEO_HOOKE]
-DIMS = [2, 3]
 FALLBACK_RTOL = 1e-8
-
-
-def random_rotation(rng: np.random.Generator, dim: int) -> np.ndarray:
-    Q, R = np.linalg.qr(rng.standard_normal((dim, dim)))
-    Q = Q * np.sign(np.diag(R))
-    if np.linalg.det(Q) < 0.0:
-        Q[:, 0] = -Q[:, 0]
-    return Q
-
-
-def random_F(rng: np.random.Generator, dim: int, large: bool) -> np.ndarray:
-    if not large:
-        return np.eye(dim) + 0.05 * rng.standard_normal((dim, dim))
-    stretches = rng.uniform(0.4, 2.5, size=dim)
-    return random_rotation(rng, dim) @ np.diag(stretches) @ random_rotation(rng, dim)
-
-
-def cauchy_green(F: np.ndarray) -> np.ndarray:
-    C = F.T @ F
-    return 0.5 * (C + C.T)
 
 
 def random_sym(rng: np.random.Generator, dim: int) -> np.ndarray:
@@ -125,14 +110,17 @@ def random_pairs(seed: int, dim: int) -> list[tuple[np.ndarray, np.ndarray]]:
     pairs = []
     for _ in range(40):
         pairs.append(
-            (cauchy_green(random_F(rng, dim, True)), cauchy_green(random_F(rng, dim, True)))
+            (
+                right_cauchy_green(random_F(rng, dim, True)),
+                right_cauchy_green(random_F(rng, dim, True)),
+            )
         )
     for large in (False, True):
         for scale in (1e-1, 1e-2, 1e-3, 1e-4, 1e-5, 1e-6):
             for _ in range(10):
                 Fa = random_F(rng, dim, large)
                 Fb = Fa + scale * rng.standard_normal((dim, dim))
-                pairs.append((cauchy_green(Fa), cauchy_green(Fb)))
+                pairs.append((right_cauchy_green(Fa), right_cauchy_green(Fb)))
     return pairs
 
 
@@ -172,7 +160,7 @@ def test_materials_gonzalez_stress_tends_to_midpoint_stress_quadratically(dim: i
     rng = np.random.default_rng(200 + dim)
     steps = [1e-2 / 2**k for k in range(7)]
     for large in (False, True):
-        Ca = cauchy_green(random_F(rng, dim, large))
+        Ca = right_cauchy_green(random_F(rng, dim, large))
         errors = consistency_errors(MODEL_NEO_HOOKE, Ca, random_sym(rng, dim), steps)
         ratios = np.array(errors[:-1]) / np.array(errors[1:])
         assert np.all((ratios > 3.5) & (ratios < 4.5)), ratios
@@ -182,7 +170,7 @@ def test_materials_gonzalez_stress_tends_to_midpoint_stress_quadratically(dim: i
 def test_materials_simo_tarnow_stress_is_stress_at_average_strain(dim: int) -> None:
     rng = np.random.default_rng(210 + dim)
     for large in (False, True):
-        Ca = cauchy_green(random_F(rng, dim, large))
+        Ca = right_cauchy_green(random_F(rng, dim, large))
         errors = consistency_errors(MODEL_SVK, Ca, random_sym(rng, dim), [0.5, 1e-3, 1e-6])
         assert max(errors) <= 1e-14
 
@@ -209,9 +197,9 @@ def test_materials_algorithmic_tangent_matches_fd(model: int, dim: int) -> None:
     rng = np.random.default_rng(300 + dim)
     errors = []
     for i in range(30):
-        Ca = cauchy_green(random_F(rng, dim, large=i % 2 == 0))
+        Ca = right_cauchy_green(random_F(rng, dim, large=i % 2 == 0))
         if i < 10:
-            Cb = cauchy_green(random_F(rng, dim, large=True))
+            Cb = right_cauchy_green(random_F(rng, dim, large=True))
         else:
             Cb = Ca + 10.0 ** rng.uniform(-3.0, -0.5) * random_sym(rng, dim)
         errors.append(algorithmic_tangent_fd_error(model, Ca, Cb, 1e-6))
@@ -221,7 +209,7 @@ def test_materials_algorithmic_tangent_matches_fd(model: int, dim: int) -> None:
 @pytest.mark.parametrize("dim", DIMS)
 def test_materials_svk_algorithmic_tangent_is_half_material_tangent(dim: int) -> None:
     rng = np.random.default_rng(310 + dim)
-    Ca, Cb = (cauchy_green(random_F(rng, dim, True)) for _ in range(2))
+    Ca, Cb = (right_cauchy_green(random_F(rng, dim, True)) for _ in range(2))
     _, D = algo(MODEL_SVK, Ca, Cb)
     np.testing.assert_array_equal(D, 0.5 * tangent(MODEL_SVK, Cb))
 
@@ -230,7 +218,7 @@ def test_materials_svk_algorithmic_tangent_is_half_material_tangent(dim: int) ->
 def test_materials_gonzalez_fallback_is_midpoint(dim: int) -> None:
     rng = np.random.default_rng(400 + dim)
     for large in (False, True):
-        Ca = cauchy_green(random_F(rng, dim, large))
+        Ca = right_cauchy_green(random_F(rng, dim, large))
         for Cb in (Ca.copy(), Ca + 1e-10 * random_sym(rng, dim)):
             S, D = algo(MODEL_NEO_HOOKE, Ca, Cb)
             Cbar = 0.5 * (Ca + Cb)
@@ -243,7 +231,7 @@ def test_materials_gonzalez_switch_keeps_directionality(dim: int) -> None:
     """Across the fallback threshold the stress stays continuous and directional."""
     rng = np.random.default_rng(500 + dim)
     for large in (False, True):
-        Ca = cauchy_green(random_F(rng, dim, large))
+        Ca = right_cauchy_green(random_F(rng, dim, large))
         direction = random_sym(rng, dim)
         threshold = FALLBACK_RTOL * (1.0 + np.linalg.norm(Ca))
         for factor in (0.5, 0.9, 0.99, 1.01, 1.1, 2.0, 10.0):
@@ -272,7 +260,7 @@ def test_materials_algorithmic_plane_strain_equals_3d_with_unit_c33(model: int) 
 @pytest.mark.parametrize("dim", DIMS)
 def test_materials_algorithmic_stress_at_equal_states_is_stress(model: int, dim: int) -> None:
     rng = np.random.default_rng(700 + dim)
-    C = cauchy_green(random_F(rng, dim, True))
+    C = right_cauchy_green(random_F(rng, dim, True))
     S, D = algo(model, C, C)
     np.testing.assert_allclose(S, stress(model, C), rtol=1e-14, atol=0.0)
     np.testing.assert_allclose(D, 0.5 * tangent(model, C), rtol=1e-14, atol=1e-300)

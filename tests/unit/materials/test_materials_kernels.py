@@ -17,32 +17,17 @@ from emcontact.materials import (
     out_of_plane_pk2,
     pk2_stress,
 )
+from tests.unit.materials.samples import (
+    DIMS,
+    LAM,
+    MODELS,
+    MU,
+    random_F,
+    random_rotation,
+    right_cauchy_green,
+)
 
-LAM, MU = 1.7, 0.9
-MODELS = [MODEL_SVK, MODEL_NEO_HOOKE]
-DIMS = [2, 3]
 FD_RTOL = 1e-6
-
-
-def random_rotation(rng: np.random.Generator, dim: int) -> np.ndarray:
-    Q, R = np.linalg.qr(rng.standard_normal((dim, dim)))
-    Q = Q * np.sign(np.diag(R))
-    if np.linalg.det(Q) < 0.0:
-        Q[:, 0] = -Q[:, 0]
-    return Q
-
-
-def random_F(rng: np.random.Generator, dim: int, large: bool) -> np.ndarray:
-    """Deformation gradient with det > 0: near identity, or with stretches in [0.4, 2.5]."""
-    if not large:
-        return np.eye(dim) + 0.05 * rng.standard_normal((dim, dim))
-    stretches = rng.uniform(0.4, 2.5, size=dim)
-    return random_rotation(rng, dim) @ np.diag(stretches) @ random_rotation(rng, dim)
-
-
-def right_cauchy_green(F: np.ndarray) -> np.ndarray:
-    C = F.T @ F
-    return 0.5 * (C + C.T)
 
 
 def sym_unit(dim: int, k: int, l: int) -> np.ndarray:
