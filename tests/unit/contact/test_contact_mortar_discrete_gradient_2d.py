@@ -10,31 +10,15 @@ from emcontact.contact import (
     mortar_weighted_gap_gradient_2d,
     net_force_and_torque_2d,
 )
-
-
-def _rotation(theta: float) -> np.ndarray:
-    c, s = np.cos(theta), np.sin(theta)
-    return np.array([[c, -s], [s, c]])
-
-
-def _rigid(q: np.ndarray, rot: np.ndarray, c: np.ndarray) -> np.ndarray:
-    return (q.reshape(-1, 2) @ rot.T + c).reshape(q.shape)
-
-
-def _random_pair(rng: np.random.Generator) -> np.ndarray:
-    length = rng.uniform(0.5, 2.0)
-    u = np.sort(rng.uniform(-0.6, 1.6, 2))[::-1]
-    h = rng.normal(0.0, 0.15 * length, 2)
-    local = np.array([[0.0, 0.0], [length, 0.0], [u[0] * length, -h[0]], [u[1] * length, -h[1]]])
-    return _rigid(local.reshape(-1), _rotation(rng.uniform(0, 2 * np.pi)), rng.normal(0, 3, 2))
+from tests.unit.contact.samples import random_pair, rigid, rotation
 
 
 def _step(rng: np.random.Generator, q_n: np.ndarray, size: float) -> np.ndarray:
     """A large rigid motion about the pair plus a deformation of the given relative size."""
     length = np.linalg.norm(q_n[2:4] - q_n[0:2])
     centre = q_n.reshape(4, 2).mean(axis=0)
-    rot = _rotation(rng.uniform(-0.8, 0.8))
-    moved = _rigid(q_n - np.tile(centre, 4), rot, centre + rng.normal(0, 0.3, 2))
+    rot = rotation(rng.uniform(-0.8, 0.8))
+    moved = rigid(q_n - np.tile(centre, 4), rot, centre + rng.normal(0, 0.3, 2))
     return moved + rng.normal(0.0, size * length, 8)
 
 
@@ -73,7 +57,7 @@ def test_directional_and_momentum_free_on_random_steps(size: float) -> None:
     changed = 0
     worst = np.zeros(3)
     for _ in range(400):
-        q_n = _random_pair(rng)
+        q_n = random_pair(rng)
         q_np1 = _step(rng, q_n, size)
         changed += _topology(q_n) != _topology(q_np1)
         worst = np.maximum(worst, _check(q_n, q_np1))
@@ -114,7 +98,7 @@ def test_topology_changes_within_the_step() -> None:
 @pytest.mark.parametrize("seed", range(30))
 def test_consistency_and_equivariance(seed: int) -> None:
     rng = np.random.default_rng(4000 + seed)
-    q_n = _random_pair(rng)
+    q_n = random_pair(rng)
     q_np1 = _step(rng, q_n, 0.1)
     # Gbar(q, q) is the gradient
     grad = mortar_weighted_gap_gradient_2d(q_n)
@@ -125,10 +109,10 @@ def test_consistency_and_equivariance(seed: int) -> None:
         atol=1e-15 * (1 + np.abs(grad).max()),
     )
     # rigid motions of both ends rotate Gbar
-    rot = _rotation(rng.uniform(0, 2 * np.pi))
+    rot = rotation(rng.uniform(0, 2 * np.pi))
     c = rng.normal(0.0, 5.0, 2)
     gbar = mortar_weighted_gap_discrete_gradient_2d(q_n, q_np1).reshape(2, 4, 2)
-    gbar_m = mortar_weighted_gap_discrete_gradient_2d(_rigid(q_n, rot, c), _rigid(q_np1, rot, c))
+    gbar_m = mortar_weighted_gap_discrete_gradient_2d(rigid(q_n, rot, c), rigid(q_np1, rot, c))
     np.testing.assert_allclose(
         gbar_m.reshape(2, 4, 2), gbar @ rot.T, atol=1e-11 * (1 + np.abs(gbar).max())
     )
@@ -143,9 +127,9 @@ def _smooth(q: np.ndarray) -> bool:
 @pytest.mark.parametrize("seed", range(20))
 def test_second_order_consistency_in_smooth_steps(seed: int) -> None:
     rng = np.random.default_rng(5000 + seed)
-    q_n = _random_pair(rng)
+    q_n = random_pair(rng)
     while not _smooth(q_n):
-        q_n = _random_pair(rng)
+        q_n = random_pair(rng)
     direction = rng.normal(0.0, 1.0, 8)
     errors = []
     for eps in (1e-2, 5e-3):
@@ -160,10 +144,10 @@ def test_second_order_consistency_in_smooth_steps(seed: int) -> None:
 @pytest.mark.parametrize("seed", range(20))
 def test_pair_tangent_against_wider_differences(seed: int) -> None:
     rng = np.random.default_rng(6000 + seed)
-    q_n = _random_pair(rng)
+    q_n = random_pair(rng)
     q_np1 = _step(rng, q_n, 0.05)
     while not (_smooth(q_n) and _smooth(q_np1)):
-        q_n = _random_pair(rng)
+        q_n = random_pair(rng)
         q_np1 = _step(rng, q_n, 0.05)
     lam = rng.uniform(0.5, 2.0, 2)
     k = mortar_pair_tangent_2d(q_n, q_np1, lam)
@@ -194,9 +178,9 @@ def test_pair_tangent_against_wider_differences(seed: int) -> None:
 def test_pair_tangent_for_tiny_steps_is_half_the_hessian(seed: int) -> None:
     # q_np1 ~ q_n: dGbar/dq_np1 -> (1/2) Hess g(z); no round-off blow-up from the correction
     rng = np.random.default_rng(7000 + seed)
-    q_n = _random_pair(rng)
+    q_n = random_pair(rng)
     while not _smooth(q_n):
-        q_n = _random_pair(rng)
+        q_n = random_pair(rng)
     q_np1 = q_n + rng.normal(0.0, 1e-9, 8)
     lam = rng.uniform(0.5, 2.0, 2)
     k = mortar_pair_tangent_2d(q_n, q_np1, lam)

@@ -13,24 +13,7 @@ from emcontact.contact import (
     mortar_weighted_gap_gradient_2d,
     nodal_weighted_gaps_2d,
 )
-
-
-def _rotation(theta: float) -> np.ndarray:
-    c, s = np.cos(theta), np.sin(theta)
-    return np.array([[c, -s], [s, c]])
-
-
-def _rigid(q: np.ndarray, rot: np.ndarray, c: np.ndarray) -> np.ndarray:
-    return (q.reshape(-1, 2) @ rot.T + c).reshape(q.shape)
-
-
-def _random_pair(rng: np.random.Generator) -> np.ndarray:
-    """Nonmortar x1->x2 and an opposing mortar segment, randomly placed (gap of either sign)."""
-    length = rng.uniform(0.5, 2.0)
-    u = np.sort(rng.uniform(-0.6, 1.6, 2))[::-1]
-    h = rng.normal(0.0, 0.15 * length, 2)
-    local = np.array([[0.0, 0.0], [length, 0.0], [u[0] * length, -h[0]], [u[1] * length, -h[1]]])
-    return _rigid(local.reshape(-1), _rotation(rng.uniform(0, 2 * np.pi)), rng.normal(0, 3, 2))
+from tests.unit.contact.samples import random_pair, rigid, rotation
 
 
 def _reference(q: np.ndarray, n_quad: int = 12) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
@@ -67,7 +50,7 @@ def _reference(q: np.ndarray, n_quad: int = 12) -> tuple[np.ndarray, np.ndarray,
 @pytest.mark.parametrize("seed", range(40))
 def test_weighted_gap_and_integrals_match_direct_geometry(seed: int) -> None:
     rng = np.random.default_rng(seed)
-    q = _random_pair(rng)
+    q = random_pair(rng)
     g_ref, ab_ref, ac_ref = _reference(q)
     g = mortar_weighted_gap_2d(q)
     ab, ac = mortar_integrals_2d(q)
@@ -88,10 +71,10 @@ def test_weighted_gap_and_integrals_match_direct_geometry(seed: int) -> None:
 @pytest.mark.parametrize("seed", range(40))
 def test_invariance_under_rigid_motions(seed: int) -> None:
     rng = np.random.default_rng(500 + seed)
-    q = _random_pair(rng)
-    rot = _rotation(rng.uniform(0, 2 * np.pi))
+    q = random_pair(rng)
+    rot = rotation(rng.uniform(0, 2 * np.pi))
     c = rng.normal(0.0, 10.0, 2)
-    qm = _rigid(q, rot, c)
+    qm = rigid(q, rot, c)
     length = np.linalg.norm(q[2:4] - q[0:2])
     scale = length * (length + np.linalg.norm(c) + np.abs(q).max())
     np.testing.assert_allclose(
@@ -121,9 +104,9 @@ def _kink_distance(q: np.ndarray) -> float:
 @pytest.mark.parametrize("seed", range(60))
 def test_exact_gradient_against_central_differences(seed: int) -> None:
     rng = np.random.default_rng(2000 + seed)
-    q = _random_pair(rng)
+    q = random_pair(rng)
     while _kink_distance(q) < 1e-2 or mortar_overlap_2d(q) is None:
-        q = _random_pair(rng)
+        q = random_pair(rng)
     length = np.linalg.norm(q[2:4] - q[0:2])
     h = 1e-6 * length
     grad = mortar_weighted_gap_gradient_2d(q)
@@ -209,7 +192,7 @@ def test_sum_rule_and_constant_gap_on_a_flat_non_matching_interface(seed: int) -
         [[-0.3], np.sort(rng.uniform(0.0, 1.0, int(rng.integers(1, 7)))), [1.25]]
     )
     g0 = float(rng.uniform(-0.1, 0.1))
-    rot = _rotation(rng.uniform(0, 2 * np.pi))
+    rot = rotation(rng.uniform(0, 2 * np.pi))
     c = rng.normal(0.0, 5.0, 2)
     pts, nms, ms, nm_nodes = _flat_interface(x_nonmortar, x_mortar, g0, rot, c)
     pairs = np.array([(i, j) for i in range(nms.shape[0]) for j in range(ms.shape[0])])
@@ -232,7 +215,7 @@ def test_sum_rule_and_constant_gap_on_a_flat_non_matching_interface(seed: int) -
 
 def test_single_and_batched_shapes_agree() -> None:
     rng = np.random.default_rng(9)
-    q = np.array([_random_pair(rng) for _ in range(25)])
+    q = np.array([random_pair(rng) for _ in range(25)])
     g = mortar_weighted_gap_2d(q)
     grad = mortar_weighted_gap_gradient_2d(q)
     ab, ac = mortar_integrals_2d(q)

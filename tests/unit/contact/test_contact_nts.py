@@ -17,11 +17,7 @@ from emcontact.contact import (
     nts_gradient,
     nts_gradients,
 )
-
-
-def _rotation(theta: float) -> np.ndarray:
-    c, s = np.cos(theta), np.sin(theta)
-    return np.array([[c, -s], [s, c]])
+from tests.unit.contact.samples import rotation
 
 
 def _phi(q: np.ndarray) -> float:
@@ -105,7 +101,7 @@ def test_exact_discrete_gradient_momentum_and_fd(seed: int) -> None:
 def test_invariance_under_rigid_motions(seed: int) -> None:
     rng = np.random.default_rng(1000 + seed)
     q = _random_q(rng)
-    rot = _rotation(rng.uniform(0, 2 * np.pi))
+    rot = rotation(rng.uniform(0, 2 * np.pi))
     c = rng.normal(0.0, 10.0, 2)
     qm = (q.reshape(3, 2) @ rot.T + c).reshape(-1)
     scale = np.linalg.norm(q[4:6] - q[2:4]) * (np.linalg.norm(q[0:2] - q[2:4]) + np.linalg.norm(c))
