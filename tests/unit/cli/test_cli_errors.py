@@ -15,7 +15,6 @@ import traceback
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
 
 import meshio
 import numpy as np
@@ -23,8 +22,7 @@ import pytest
 import tomli_w
 
 from emcontact.cli.main import main
-
-Data = dict[str, Any]
+from tests.scenario_edits import Data, drop, put, rename
 
 SCENARIO_FILE = "case.toml"
 MESH_FILE = "plate.vtu"
@@ -83,38 +81,6 @@ def write_plate_mesh(path: Path) -> None:
         cell_data={"set:left": [np.zeros(nx, dtype=np.int64), np.ones(1, dtype=np.int64)]},
     )
     meshio.write(path, mesh)
-
-
-def _walk(d: Any, path: str) -> tuple[Any, Any]:
-    parts: list[Any] = [int(p) if p.isdigit() else p for p in path.split("/")]
-    node = d
-    for p in parts[:-1]:
-        node = node[p]
-    return node, parts[-1]
-
-
-def put(path: str, value: Any) -> Callable[[Data], None]:
-    def mutate(d: Data) -> None:
-        node, last = _walk(d, path)
-        node[last] = value
-
-    return mutate
-
-
-def drop(path: str) -> Callable[[Data], None]:
-    def mutate(d: Data) -> None:
-        node, last = _walk(d, path)
-        del node[last]
-
-    return mutate
-
-
-def rename(path: str, new: str) -> Callable[[Data], None]:
-    def mutate(d: Data) -> None:
-        node, last = _walk(d, path)
-        node[new] = node.pop(last)
-
-    return mutate
 
 
 def both(*edits: Callable[[Data], None]) -> Callable[[Data], None]:

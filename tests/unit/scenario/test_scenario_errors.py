@@ -10,8 +10,7 @@ import pytest
 
 from emcontact.errors import ScenarioError
 from emcontact.scenario.load import scenario_from_dict
-
-Data = dict[str, Any]
+from tests.scenario_edits import Data, drop, put, rename
 
 
 def ring_body(name: str = "ring") -> Data:
@@ -67,38 +66,6 @@ def base() -> Data:
         "simulation": {"integrator": "energy_momentum", "time_step": 0.01, "end_time": 2.0},
         "body": [ring_body()],
     }
-
-
-def _walk(d: Any, path: str) -> tuple[Any, Any]:
-    parts: list[Any] = [int(p) if p.isdigit() else p for p in path.split("/")]
-    node = d
-    for p in parts[:-1]:
-        node = node[p]
-    return node, parts[-1]
-
-
-def put(path: str, value: Any) -> Callable[[Data], None]:
-    def mutate(d: Data) -> None:
-        node, last = _walk(d, path)
-        node[last] = value
-
-    return mutate
-
-
-def drop(path: str) -> Callable[[Data], None]:
-    def mutate(d: Data) -> None:
-        node, last = _walk(d, path)
-        del node[last]
-
-    return mutate
-
-
-def rename(path: str, new: str) -> Callable[[Data], None]:
-    def mutate(d: Data) -> None:
-        node, last = _walk(d, path)
-        node[new] = node.pop(last)
-
-    return mutate
 
 
 def add_body(body: Data) -> Callable[[Data], None]:
