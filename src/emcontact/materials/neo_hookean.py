@@ -34,27 +34,17 @@ status: 0 on success, 1 when a determinant is not positive (the outputs are then
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any, TypeVar, cast
 
 import numpy as np
-from numba import njit
 
 from emcontact._typing import FloatArray
-from emcontact.errors import ScenarioError
-
-_KernelT = TypeVar("_KernelT", bound=Callable[..., Any])
+from emcontact.materials.wrapper import HyperelasticWrapper, jit
 
 _FALLBACK_RTOL = 1.0e-8
 
 
-def _jit(func: _KernelT) -> _KernelT:
-    """Compile ``func`` with ``numba.njit(cache=True)``, keeping its static signature."""
-    return cast(_KernelT, njit(cache=True)(func))
-
-
-@_jit
+@jit
 def _det(A: FloatArray) -> float:
     """Determinant of a (2, 2) or (3, 3) matrix."""
     if A.shape[0] == 2:
@@ -68,7 +58,7 @@ def _det(A: FloatArray) -> float:
     return det3
 
 
-@_jit
+@jit
 def _cofactor_entry(A: FloatArray, i: int, j: int) -> float:
     """Entry (i, j) of ``cof(A)`` (as :func:`_cofactor`), without a work array."""
     if A.shape[0] == 2:
@@ -80,7 +70,7 @@ def _cofactor_entry(A: FloatArray, i: int, j: int) -> float:
     return float(A[i1, j1] * A[i2, j2] - A[i1, j2] * A[i2, j1])
 
 
-@_jit
+@jit
 def _inverse(A: FloatArray, det: float, inv_out: FloatArray) -> None:
     """Inverse ``A^-1 = cof(A)^T / det`` of a (2, 2) or (3, 3) matrix with ``det = det A``."""
     dim = A.shape[0]
@@ -89,7 +79,7 @@ def _inverse(A: FloatArray, det: float, inv_out: FloatArray) -> None:
             inv_out[i, j] = _cofactor_entry(A, j, i) / det
 
 
-@_jit
+@jit
 def _det_jump(Cbar: FloatArray, M: FloatArray) -> float:
     """``det(Cbar + M/2) - det(Cbar - M/2) = cof(Cbar):M (+ det(M)/4 if dim = 3)``, exactly."""
     dim = Cbar.shape[0]
@@ -102,13 +92,13 @@ def _det_jump(Cbar: FloatArray, M: FloatArray) -> float:
     return jump
 
 
-@_jit
+@jit
 def _fill_nan(A: FloatArray) -> None:
     """Set every entry of ``A`` (any shape) to NaN."""
     A[:] = np.nan
 
 
-@_jit
+@jit
 def neo_hookean_energy_density(lam: float, mu: float, C: FloatArray) -> float:
     """``W = mu/2 (tr C - 3) - mu ln J + lam/2 (ln J)^2``; NaN if ``det C <= 0``; C: (dim, dim)."""
     dim = C.shape[0]
@@ -122,7 +112,7 @@ def neo_hookean_energy_density(lam: float, mu: float, C: FloatArray) -> float:
     return 0.5 * mu * tr_C - mu * ln_J + 0.5 * lam * ln_J * ln_J
 
 
-@_jit
+@jit
 def neo_hookean_pk2_stress(lam: float, mu: float, C: FloatArray, S_out: FloatArray) -> int:
     """Write ``S = mu (I - C^-1) + lam ln J C^-1`` into ``S_out`` (dim, dim); return status."""
     dim = C.shape[0]
@@ -140,7 +130,7 @@ def neo_hookean_pk2_stress(lam: float, mu: float, C: FloatArray, S_out: FloatArr
     return 0
 
 
-@_jit
+@jit
 def neo_hookean_out_of_plane_stress(lam: float, mu: float, C: FloatArray) -> float:
     """``S_33 = mu (1 - Cinv_33) + lam ln J Cinv_33`` (``lam ln J`` in plane strain) or NaN."""
     det_C = _det(C)
@@ -153,7 +143,7 @@ def neo_hookean_out_of_plane_stress(lam: float, mu: float, C: FloatArray) -> flo
     return mu * (1.0 - Ci33) + lam * ln_J * Ci33
 
 
-@_jit
+@jit
 def neo_hookean_material_tangent(lam: float, mu: float, C: FloatArray, D_out: FloatArray) -> int:
     """Write ``D = lam/2 Ci (x) Ci + (mu - lam ln J) Ci_sym`` into ``D_out`` (dim,)*4."""
     dim = C.shape[0]
@@ -176,7 +166,7 @@ def neo_hookean_material_tangent(lam: float, mu: float, C: FloatArray, D_out: Fl
     return 0
 
 
-@_jit
+@jit
 def neo_hookean_algorithmic_stress(
     lam: float, mu: float, Ca: FloatArray, Cb: FloatArray, S_out: FloatArray, D_out: FloatArray
 ) -> int:
@@ -250,23 +240,8 @@ def neo_hookean_algorithmic_stress(
     return 0
 
 
-def _as_tensor(C: FloatArray, name: str) -> FloatArray:
-    """Return ``C`` as a C-contiguous float64 (dim, dim) array with dim in {2, 3}, or raise."""
-    array = np.ascontiguousarray(C, dtype=np.float64)
-    if array.ndim != 2 or array.shape[0] != array.shape[1] or array.shape[0] not in (2, 3):
-        raise ValueError(f"{name} must have shape (2, 2) or (3, 3), got {array.shape}")
-    return array
-
-
-def _check_positive_det(status: int, *tensors: FloatArray) -> None:
-    """Raise ``ValueError`` naming the determinants when a kernel reported ``status != 0``."""
-    if status != 0:
-        dets = ", ".join(f"{float(np.linalg.det(T)):.6g}" for T in tensors)
-        raise ValueError(f"det C must be > 0, got det C = {dets}")
-
-
 @dataclass(frozen=True, slots=True)
-class NeoHookean:
+class NeoHookean(HyperelasticWrapper):
     """Compressible Neo-Hooke ``W = mu/2 (tr C - 3) - mu ln J + lam/2 (ln J)^2``. SI units.
 
     Attributes:
@@ -282,29 +257,10 @@ class NeoHookean:
     shear_modulus: float
     density: float
 
-    def __post_init__(self) -> None:
-        if not self.shear_modulus > 0.0:
-            raise ScenarioError("shear_modulus", f"must be > 0, got {self.shear_modulus!r}")
-        if not self.density > 0.0:
-            raise ScenarioError("density", f"must be > 0, got {self.density!r}")
-
-    @classmethod
-    def from_youngs(cls, youngs_modulus: float, poisson_ratio: float, density: float) -> NeoHookean:
-        """Build the material from Young's modulus and Poisson's ratio (3D Lame relations).
-
-        Args:
-            youngs_modulus: Young's modulus ``E`` [Pa], > 0.
-            poisson_ratio: Poisson's ratio ``nu``, in (-1, 1/2).
-            density: Mass density [kg/m^3], > 0.
-
-        Returns:
-            The material with ``lam = E nu/((1 + nu)(1 - 2 nu))`` and ``mu = E/(2(1 + nu))``.
-        """
-        # base imports this module for its dispatch kernels, hence the local import.
-        from emcontact.materials.base import lame_parameters
-
-        lam, mu = lame_parameters(youngs_modulus, poisson_ratio)
-        return cls(lame_lambda=lam, shear_modulus=mu, density=density)
+    _energy_kernel = staticmethod(neo_hookean_energy_density)
+    _stress_kernel = staticmethod(neo_hookean_pk2_stress)
+    _tangent_kernel = staticmethod(neo_hookean_material_tangent)
+    _algorithmic_kernel = staticmethod(neo_hookean_algorithmic_stress)
 
     @property
     def model_id(self) -> int:
@@ -312,54 +268,6 @@ class NeoHookean:
         from emcontact.materials.base import MODEL_NEO_HOOKE
 
         return MODEL_NEO_HOOKE
-
-    def energy_density(self, C: FloatArray) -> float:
-        """Strain energy ``W(C)`` per reference volume, ``C``: (dim, dim); NaN if det C <= 0."""
-        return neo_hookean_energy_density(self.lame_lambda, self.shear_modulus, _as_tensor(C, "C"))
-
-    def pk2_stress(self, C: FloatArray) -> FloatArray:
-        """Second Piola-Kirchhoff stress ``S(C)``, shape (dim, dim); ValueError if det C <= 0."""
-        C = _as_tensor(C, "C")
-        S = np.empty_like(C)
-        _check_positive_det(neo_hookean_pk2_stress(self.lame_lambda, self.shear_modulus, C, S), C)
-        return S
-
-    def material_tangent(self, C: FloatArray) -> FloatArray:
-        """Tangent ``D = dS/dC``, shape (dim, dim, dim, dim); ValueError if det C <= 0."""
-        C = _as_tensor(C, "C")
-        dim = C.shape[0]
-        D = np.empty((dim, dim, dim, dim))
-        status = neo_hookean_material_tangent(self.lame_lambda, self.shear_modulus, C, D)
-        _check_positive_det(status, C)
-        return D
-
-    def algorithmic_stress(
-        self, C_n: FloatArray, C_next: FloatArray
-    ) -> tuple[FloatArray, FloatArray]:
-        """Gonzalez stress for the step ``C_n -> C_next`` and its derivative in ``C_next``.
-
-        Args:
-            C_n: Right Cauchy-Green tensor at the start of the step, shape (dim, dim).
-            C_next: Right Cauchy-Green tensor at the end of the step, shape (dim, dim).
-
-        Returns:
-            ``(S_algo, D_algo)`` of shapes (dim, dim) and (dim, dim, dim, dim).
-
-        Raises:
-            ValueError: On a shape mismatch or when ``det C_n`` or ``det C_next`` is not positive.
-        """
-        C_n = _as_tensor(C_n, "C_n")
-        C_next = _as_tensor(C_next, "C_next")
-        if C_n.shape != C_next.shape:
-            raise ValueError(f"C_n {C_n.shape} and C_next {C_next.shape} differ in shape")
-        dim = C_n.shape[0]
-        S = np.empty((dim, dim))
-        D = np.empty((dim, dim, dim, dim))
-        status = neo_hookean_algorithmic_stress(
-            self.lame_lambda, self.shear_modulus, C_n, C_next, S, D
-        )
-        _check_positive_det(status, C_n, C_next)
-        return S, D
 
 
 __all__ = [

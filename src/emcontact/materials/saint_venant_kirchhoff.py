@@ -24,25 +24,13 @@ The kernels take ``lam`` (Lame's first parameter) and ``mu`` (shear modulus) as 
 
 from __future__ import annotations
 
-from collections.abc import Callable
 from dataclasses import dataclass
-from typing import Any, TypeVar, cast
-
-import numpy as np
-from numba import njit
 
 from emcontact._typing import FloatArray
-from emcontact.errors import ScenarioError
-
-_KernelT = TypeVar("_KernelT", bound=Callable[..., Any])
+from emcontact.materials.wrapper import HyperelasticWrapper, jit
 
 
-def _jit(func: _KernelT) -> _KernelT:
-    """Compile ``func`` with ``numba.njit(cache=True)``, keeping its static signature."""
-    return cast(_KernelT, njit(cache=True)(func))
-
-
-@_jit
+@jit
 def svk_energy_density(lam: float, mu: float, C: FloatArray) -> float:
     """Strain energy ``W = lam/2 (tr E)^2 + mu E:E`` with ``E = (C - I)/2``; ``C``: (dim, dim)."""
     dim = C.shape[0]
@@ -56,7 +44,7 @@ def svk_energy_density(lam: float, mu: float, C: FloatArray) -> float:
     return 0.5 * lam * tr_E * tr_E + mu * E_dot_E
 
 
-@_jit
+@jit
 def _strain_to_stress(lam: float, mu: float, E_to_S: FloatArray) -> None:
     """Overwrite a strain ``E`` (dim, dim) with ``S = lam (tr E) I + 2 mu E`` in place."""
     dim = E_to_S.shape[0]
@@ -69,7 +57,7 @@ def _strain_to_stress(lam: float, mu: float, E_to_S: FloatArray) -> None:
         E_to_S[i, i] += lam * tr_E
 
 
-@_jit
+@jit
 def svk_pk2_stress(lam: float, mu: float, C: FloatArray, S_out: FloatArray) -> int:
     """Write ``S = lam (tr E) I + 2 mu E`` into ``S_out`` (dim, dim); return 0."""
     dim = C.shape[0]
@@ -80,7 +68,7 @@ def svk_pk2_stress(lam: float, mu: float, C: FloatArray, S_out: FloatArray) -> i
     return 0
 
 
-@_jit
+@jit
 def svk_out_of_plane_stress(lam: float, mu: float, C: FloatArray) -> float:
     """``S_33 = lam tr E + 2 mu E_33``; in plane strain (dim 2, ``E_33 = 0``) ``lam tr E``."""
     dim = C.shape[0]
@@ -93,7 +81,7 @@ def svk_out_of_plane_stress(lam: float, mu: float, C: FloatArray) -> float:
     return S33
 
 
-@_jit
+@jit
 def svk_material_tangent(lam: float, mu: float, C: FloatArray, D_out: FloatArray) -> int:
     """Write ``D = dS/dC = (lam I (x) I + 2 mu Isym)/2`` into ``D_out`` (dim,)*4; return 0."""
     dim = C.shape[0]
@@ -112,7 +100,7 @@ def svk_material_tangent(lam: float, mu: float, C: FloatArray, D_out: FloatArray
     return 0
 
 
-@_jit
+@jit
 def svk_algorithmic_stress(
     lam: float, mu: float, Ca: FloatArray, Cb: FloatArray, S_out: FloatArray, D_out: FloatArray
 ) -> int:
@@ -134,16 +122,8 @@ def svk_algorithmic_stress(
     return 0
 
 
-def _as_tensor(C: FloatArray, name: str) -> FloatArray:
-    """Return ``C`` as a C-contiguous float64 (dim, dim) array with dim in {2, 3}, or raise."""
-    array = np.ascontiguousarray(C, dtype=np.float64)
-    if array.ndim != 2 or array.shape[0] != array.shape[1] or array.shape[0] not in (2, 3):
-        raise ValueError(f"{name} must have shape (2, 2) or (3, 3), got {array.shape}")
-    return array
-
-
 @dataclass(frozen=True, slots=True)
-class SaintVenantKirchhoff:
+class SaintVenantKirchhoff(HyperelasticWrapper):
     """Saint Venant-Kirchhoff material ``W = lam/2 (tr E)^2 + mu E:E``. SI units.
 
     Attributes:
@@ -159,31 +139,10 @@ class SaintVenantKirchhoff:
     shear_modulus: float
     density: float
 
-    def __post_init__(self) -> None:
-        if not self.shear_modulus > 0.0:
-            raise ScenarioError("shear_modulus", f"must be > 0, got {self.shear_modulus!r}")
-        if not self.density > 0.0:
-            raise ScenarioError("density", f"must be > 0, got {self.density!r}")
-
-    @classmethod
-    def from_youngs(
-        cls, youngs_modulus: float, poisson_ratio: float, density: float
-    ) -> SaintVenantKirchhoff:
-        """Build the material from Young's modulus and Poisson's ratio (3D Lame relations).
-
-        Args:
-            youngs_modulus: Young's modulus ``E`` [Pa], > 0.
-            poisson_ratio: Poisson's ratio ``nu``, in (-1, 1/2).
-            density: Mass density [kg/m^3], > 0.
-
-        Returns:
-            The material with ``lam = E nu/((1 + nu)(1 - 2 nu))`` and ``mu = E/(2(1 + nu))``.
-        """
-        # base imports this module for its dispatch kernels, hence the local import.
-        from emcontact.materials.base import lame_parameters
-
-        lam, mu = lame_parameters(youngs_modulus, poisson_ratio)
-        return cls(lame_lambda=lam, shear_modulus=mu, density=density)
+    _energy_kernel = staticmethod(svk_energy_density)
+    _stress_kernel = staticmethod(svk_pk2_stress)
+    _tangent_kernel = staticmethod(svk_material_tangent)
+    _algorithmic_kernel = staticmethod(svk_algorithmic_stress)
 
     @property
     def model_id(self) -> int:
@@ -191,47 +150,6 @@ class SaintVenantKirchhoff:
         from emcontact.materials.base import MODEL_SVK
 
         return MODEL_SVK
-
-    def energy_density(self, C: FloatArray) -> float:
-        """Strain energy ``W(C)`` per unit reference volume; ``C``: (dim, dim)."""
-        return svk_energy_density(self.lame_lambda, self.shear_modulus, _as_tensor(C, "C"))
-
-    def pk2_stress(self, C: FloatArray) -> FloatArray:
-        """Second Piola-Kirchhoff stress ``S(C)``, shape (dim, dim)."""
-        C = _as_tensor(C, "C")
-        S = np.empty_like(C)
-        svk_pk2_stress(self.lame_lambda, self.shear_modulus, C, S)
-        return S
-
-    def material_tangent(self, C: FloatArray) -> FloatArray:
-        """Tangent ``D = dS/dC``, shape (dim, dim, dim, dim)."""
-        C = _as_tensor(C, "C")
-        dim = C.shape[0]
-        D = np.empty((dim, dim, dim, dim))
-        svk_material_tangent(self.lame_lambda, self.shear_modulus, C, D)
-        return D
-
-    def algorithmic_stress(
-        self, C_n: FloatArray, C_next: FloatArray
-    ) -> tuple[FloatArray, FloatArray]:
-        """Simo-Tarnow stress for the step ``C_n -> C_next`` and its derivative in ``C_next``.
-
-        Args:
-            C_n: Right Cauchy-Green tensor at the start of the step, shape (dim, dim).
-            C_next: Right Cauchy-Green tensor at the end of the step, shape (dim, dim).
-
-        Returns:
-            ``(S_algo, D_algo)`` of shapes (dim, dim) and (dim, dim, dim, dim).
-        """
-        C_n = _as_tensor(C_n, "C_n")
-        C_next = _as_tensor(C_next, "C_next")
-        if C_n.shape != C_next.shape:
-            raise ValueError(f"C_n {C_n.shape} and C_next {C_next.shape} differ in shape")
-        dim = C_n.shape[0]
-        S = np.empty((dim, dim))
-        D = np.empty((dim, dim, dim, dim))
-        svk_algorithmic_stress(self.lame_lambda, self.shear_modulus, C_n, C_next, S, D)
-        return S, D
 
 
 __all__ = [
