@@ -104,6 +104,7 @@ class MortarContact2D(SurfaceRows):
 
     # -- step definition --------------------------------------------------------------------
     def _set_pairs(self, pairs: IntArray) -> None:
+        self._weights_cache: tuple[FloatArray, FloatArray] | None = None
         self._pairs = pairs
         nodes = mortar_pair_nodes(self._s, self._m, pairs)
         self._set_pair_nodes(nodes, self._row_of[nodes[:, :2]])
@@ -182,11 +183,20 @@ class MortarContact2D(SurfaceRows):
 
     # -- UnilateralConstraint ---------------------------------------------------------------
     def weights(self, q: FloatArray) -> FloatArray:
-        """D_A = sum_B n_AB: the overlap-weighted length of each row. *Shape:* ``(n_rows,)``."""
+        """D_A = sum_B n_AB: the overlap-weighted length of each row. *Shape:* ``(n_rows,)``.
+
+        The last result is kept for the same array ``q`` (tolerance, evaluability and gaps of
+        one configuration all need it); a new pair set forgets it.
+        """
+        if self._weights_cache is not None and self._weights_cache[0] is q:
+            return self._weights_cache[1]
         if not self.has_pairs:
-            return np.zeros(self.n_rows)
-        n_ab, _ = mortar_integrals_2d(self._local(q))
-        return rows_sum(n_ab.sum(axis=2), self._pair_rows, self.n_rows)
+            w = np.zeros(self.n_rows)
+        else:
+            n_ab, _ = mortar_integrals_2d(self._local(q))
+            w = rows_sum(n_ab.sum(axis=2), self._pair_rows, self.n_rows)
+        self._weights_cache = (q, w)
+        return w
 
     def evaluable(self, q: FloatArray) -> BoolArray:
         """Rows whose overlap is more than a sliver: D_A > 1e-6 of the row's own length.
