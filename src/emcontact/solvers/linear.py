@@ -28,6 +28,9 @@ from __future__ import annotations
 
 import ctypes
 import functools
+import glob
+import os
+import sys
 import time
 import weakref
 from dataclasses import dataclass, fields
@@ -536,6 +539,25 @@ def _pardiso_release(ps: Any) -> None:
     ps.pt[:] = 0
 
 
+@functools.cache
+def _locate_mkl_rt() -> None:
+    """Point pypardiso at the MKL runtime library once per process.
+
+    pypardiso looks for ``mkl_rt`` with a recursive search of the whole ``sys.prefix/lib`` tree
+    on every solver it creates (about 0.5 s each in a full environment). The pip-installed MKL
+    puts the library directly into ``sys.prefix/lib``; when it is found there (and
+    ``PYPARDISO_MKL_RT`` is not set already) the path is stored in that variable, which
+    pypardiso reads first. Otherwise nothing changes and pypardiso searches as usual.
+    """
+    if os.environ.get("PYPARDISO_MKL_RT"):
+        return
+    for prefix in dict.fromkeys((sys.prefix, sys.base_prefix)):
+        hits = sorted(glob.glob(os.path.join(prefix, "lib", "libmkl_rt.so*")), key=len)
+        if hits:
+            os.environ["PYPARDISO_MKL_RT"] = hits[0]
+            return
+
+
 class PardisoSolver(_DirectSolverBase):
     """Intel MKL PARDISO (real non-symmetric, mtype 11) through pypardiso.
 
@@ -573,6 +595,7 @@ class PardisoSolver(_DirectSolverBase):
                 "install it with 'pip install pypardiso', or choose linear solver 'superlu'"
             ) from exc
         try:
+            _locate_mkl_rt()
             ps = PyPardisoSolver(mtype=11)
         except (ImportError, OSError) as exc:
             raise SolverError(
