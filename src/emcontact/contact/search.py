@@ -1,19 +1,24 @@
-r"""Broad phase: candidate (nonmortar, mortar) segment pairs from axis-aligned bounding boxes.
+r"""Broad phase: candidate (nonmortar, mortar) pairs from axis-aligned bounding boxes, 2D or 3D.
 
-Each entity (a segment, or any group of ``k`` points, e.g. ``k = 1`` for NTS slave nodes) gets
-the bounding box of its points, over one or two configurations (the union of both boxes when a
-second configuration such as :math:`q_{n+1}` is given). A pair :math:`(i, j)` is a candidate
-when the nonmortar box inflated by ``margin`` on every side and the mortar box intersect (closed
-intervals):
+Each entity (a segment in 2D, a face in 3D, or any group of ``k`` points, e.g. ``k = 1`` for NTS
+slave nodes) gets the axis-aligned bounding box of its points in :math:`\mathbb{R}^D`,
+:math:`D \in \{2, 3\}`, over one or two configurations (the union of both boxes when a second
+configuration such as :math:`q_{n+1}` is given). Boxes are stored as rows
+``[lo_0, hi_0, lo_1, hi_1(, lo_2, hi_2)]``. A pair :math:`(i, j)` is a candidate when the
+nonmortar box inflated by ``margin`` on every side and the mortar box intersect (closed
+intervals) along every axis:
 
 .. math:: \mathrm{lo}^s_d - \mathrm{margin} \le \mathrm{hi}^m_d \quad\text{and}\quad
-    \mathrm{lo}^m_d \le \mathrm{hi}^s_d + \mathrm{margin}, \qquad d = x, y.
+    \mathrm{lo}^m_d \le \mathrm{hi}^s_d + \mathrm{margin}, \qquad d = x, y\ (D = 2)
+    \text{ or } d = x, y, z\ (D = 3).
 
-:func:`candidate_segment_pairs` sorts all boxes by their lower bound along the axis of larger
-spread and sweeps, keeping the boxes still open along that axis
+:func:`candidate_segment_pairs` sorts all boxes by their lower bound along the sweep axis, the
+axis of largest spread of the box centres (ties go to the lowest axis), and sweeps, keeping the
+boxes still open along that axis and testing every other axis pair by pair
 (:math:`O((n_s + n_m)\log(n_s + n_m) + \text{active pairs})`);
-:func:`candidate_segment_pairs_brute_force` tests all :math:`n_s n_m` pairs with the same
-comparisons, so the two agree exactly. Both return the pairs sorted lexicographically.
+:func:`candidate_segment_pairs_brute_force` tests all :math:`n_s n_m` pairs along all :math:`D`
+axes with the same comparisons, so the two agree exactly. Both return the pairs sorted
+lexicographically.
 """
 
 from __future__ import annotations
@@ -28,6 +33,15 @@ from emcontact._typing import FloatArray, IntArray
 def _overlap_1d(bs: FloatArray, bm: FloatArray, d: int) -> bool:
     hit: bool = bs[2 * d] <= bm[2 * d + 1] and bm[2 * d] <= bs[2 * d + 1]
     return hit
+
+
+@numba.njit(cache=True)
+def _overlap_except(bs: FloatArray, bm: FloatArray, skip: int) -> bool:
+    """Closed-interval overlap along every axis but ``skip`` (``skip = -1``: all axes)."""
+    for d in range(bs.shape[0] // 2):
+        if d != skip and not _overlap_1d(bs, bm, d):
+            return False
+    return True
 
 
 @numba.njit(cache=True)
@@ -48,13 +62,13 @@ def _brute_force(bs: FloatArray, bm: FloatArray) -> IntArray:
     count = 0
     for i in range(n_s):
         for j in range(n_m):
-            if _overlap_1d(bs[i], bm[j], 0) and _overlap_1d(bs[i], bm[j], 1):
+            if _overlap_except(bs[i], bm[j], -1):
                 count += 1
     out = np.empty((count, 2), dtype=np.int64)
     r = 0
     for i in range(n_s):
         for j in range(n_m):
-            if _overlap_1d(bs[i], bm[j], 0) and _overlap_1d(bs[i], bm[j], 1):
+            if _overlap_except(bs[i], bm[j], -1):
                 out[r, 0] = i
                 out[r, 1] = j
                 r += 1
@@ -77,10 +91,9 @@ def _append(pi: IntArray, pj: IntArray, n: int, i: int, j: int) -> tuple[IntArra
 
 @numba.njit(cache=True)
 def _sweep(bs: FloatArray, bm: FloatArray, d: int) -> IntArray:
-    """Sort-and-sweep along axis d; the other axis is tested pair by pair."""
+    """Sort-and-sweep along axis d; every other axis is tested pair by pair."""
     n_s = bs.shape[0]
     n_m = bm.shape[0]
-    e = 1 - d
     lo = np.empty(n_s + n_m)
     lo[:n_s] = bs[:, 2 * d]
     lo[n_s:] = bm[:, 2 * d]
@@ -101,7 +114,7 @@ def _sweep(bs: FloatArray, bm: FloatArray, d: int) -> IntArray:
                 if bm[j, 2 * d + 1] >= bs[i, 2 * d]:
                     act_m[keep] = j
                     keep += 1
-                    if _overlap_1d(bs[i], bm[j], e):
+                    if _overlap_except(bs[i], bm[j], d):
                         pi, pj = _append(pi, pj, n, i, j)
                         n += 1
             n_am = keep
@@ -115,7 +128,7 @@ def _sweep(bs: FloatArray, bm: FloatArray, d: int) -> IntArray:
                 if bs[i, 2 * d + 1] >= bm[j, 2 * d]:
                     act_s[keep] = i
                     keep += 1
-                    if _overlap_1d(bs[i], bm[j], e):
+                    if _overlap_except(bs[i], bm[j], d):
                         pi, pj = _append(pi, pj, n, i, j)
                         n += 1
             n_as = keep
@@ -125,23 +138,25 @@ def _sweep(bs: FloatArray, bm: FloatArray, d: int) -> IntArray:
 
 
 def _points(x: FloatArray, name: str) -> FloatArray:
+    """Points as ``(n, k, D)``, ``D`` in {2, 3}; ``(n, D)`` means ``k = 1``."""
     arr = np.asarray(x, dtype=np.float64)
-    if arr.ndim == 2 and arr.shape[1] == 2:
+    if arr.ndim == 2 and arr.shape[1] in (2, 3):
         arr = arr[:, None, :]
-    if arr.ndim != 3 or arr.shape[2] != 2 or arr.shape[1] < 1:
-        raise ValueError(f"{name} must have shape (n, k, 2), got {np.shape(x)}")
+    if arr.ndim != 3 or arr.shape[2] not in (2, 3) or arr.shape[1] < 1:
+        raise ValueError(f"{name} must have shape (n, k, D) with D = 2 or 3, got {np.shape(x)}")
     return arr
 
 
 def _boxes(x: FloatArray, x_other: FloatArray | None, margin: float, name: str) -> FloatArray:
-    """Boxes (n, 4) = [x_lo, x_hi, y_lo, y_hi], union over both configurations, inflated."""
+    """Boxes (n, 2D) = [lo_0, hi_0, lo_1, hi_1(, lo_2, hi_2)], union of both configs, inflated."""
     pts = _points(x, name)
     if x_other is not None:
         other = _points(x_other, name + "_2")
         if other.shape != pts.shape:
             raise ValueError(f"the second configuration of {name} must have shape {pts.shape}")
         pts = np.concatenate([pts, other], axis=1)
-    boxes = np.empty((pts.shape[0], 4))
+    dim = pts.shape[2]
+    boxes = np.empty((pts.shape[0], 2 * dim))
     boxes[:, 0::2] = pts.min(axis=1) - margin
     boxes[:, 1::2] = pts.max(axis=1) + margin
     return np.ascontiguousarray(boxes)
@@ -158,7 +173,20 @@ def _prepare(
         raise ValueError(f"margin must be >= 0, got {margin}")
     bs = _boxes(x_nonmortar_segments, x_nonmortar_segments_2, float(margin), "x_nonmortar")
     bm = _boxes(x_mortar_segments, x_mortar_segments_2, 0.0, "x_mortar")
+    if bs.shape[1] != bm.shape[1]:
+        raise ValueError(
+            "x_nonmortar and x_mortar must have the same spatial dimension D, got shapes "
+            f"{np.shape(x_nonmortar_segments)} and {np.shape(x_mortar_segments)}"
+        )
     return bs, bm
+
+
+def _sweep_axis(bs: FloatArray, bm: FloatArray) -> int:
+    """Axis of largest spread of the box centres (ties go to the lowest axis)."""
+    dim = bs.shape[1] // 2
+    centres = np.concatenate([bs, bm]).reshape(-1, dim, 2).mean(axis=2)
+    spread = centres.max(axis=0) - centres.min(axis=0)
+    return int(np.argmax(spread))
 
 
 def candidate_segment_pairs(
@@ -171,9 +199,11 @@ def candidate_segment_pairs(
     r"""Candidate pairs of intersecting (inflated) bounding boxes, by sort-and-sweep.
 
     Args:
-        x_nonmortar_segments: Points of each nonmortar entity (segment end points; ``k = 1``
-            for single nodes). *Shape:* ``(n_s, k, 2)`` (or ``(n_s, 2)`` for nodes).
-        x_mortar_segments: Points of each mortar entity. *Shape:* ``(n_m, k', 2)``.
+        x_nonmortar_segments: Points of each nonmortar entity (segment end points in 2D, face
+            corners in 3D; ``k = 1`` for single nodes), ``D = 2`` or ``3``.
+            *Shape:* ``(n_s, k, D)`` (or ``(n_s, D)`` for nodes).
+        x_mortar_segments: Points of each mortar entity, same ``D``.
+            *Shape:* ``(n_m, k', D)`` (or ``(n_m, D)``).
         margin: Inflation of the nonmortar boxes on every side (a distance, ``>= 0``).
         x_nonmortar_segments_2: Optional second configuration of the nonmortar entities (same
             shape); the box covers both.
@@ -184,7 +214,8 @@ def candidate_segment_pairs(
         *Shape:* ``(n_pairs, 2)``, ``int64``.
 
     Raises:
-        ValueError: On bad shapes or a negative margin.
+        ValueError: On bad shapes (including nonmortar and mortar points of different ``D``)
+            or a negative margin.
     """
     bs, bm = _prepare(
         x_nonmortar_segments,
@@ -195,10 +226,7 @@ def candidate_segment_pairs(
     )
     if bs.shape[0] == 0 or bm.shape[0] == 0:
         return np.empty((0, 2), dtype=np.int64)
-    centres = np.concatenate([bs, bm]).reshape(-1, 2, 2).mean(axis=2)
-    spread = centres.max(axis=0) - centres.min(axis=0)
-    axis = 0 if spread[0] >= spread[1] else 1
-    out: IntArray = _sweep(bs, bm, axis)
+    out: IntArray = _sweep(bs, bm, _sweep_axis(bs, bm))
     return out
 
 
@@ -212,8 +240,10 @@ def candidate_segment_pairs_brute_force(
     r"""Reference twin of :func:`candidate_segment_pairs`, testing all :math:`n_s n_m` pairs.
 
     Args:
-        x_nonmortar_segments: Points of each nonmortar entity. *Shape:* ``(n_s, k, 2)``.
-        x_mortar_segments: Points of each mortar entity. *Shape:* ``(n_m, k', 2)``.
+        x_nonmortar_segments: Points of each nonmortar entity, ``D = 2`` or ``3``.
+            *Shape:* ``(n_s, k, D)`` (or ``(n_s, D)`` for nodes).
+        x_mortar_segments: Points of each mortar entity, same ``D``.
+            *Shape:* ``(n_m, k', D)`` (or ``(n_m, D)``).
         margin: Inflation of the nonmortar boxes on every side (``>= 0``).
         x_nonmortar_segments_2: Optional second configuration of the nonmortar entities.
         x_mortar_segments_2: Optional second configuration of the mortar entities.
@@ -221,6 +251,9 @@ def candidate_segment_pairs_brute_force(
     Returns:
         Rows ``(nonmortar index, mortar index)``, sorted lexicographically.
         *Shape:* ``(n_pairs, 2)``, ``int64``.
+
+    Raises:
+        ValueError: As :func:`candidate_segment_pairs`.
     """
     bs, bm = _prepare(
         x_nonmortar_segments,
