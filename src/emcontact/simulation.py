@@ -41,6 +41,8 @@ class RunSettings:
         linear_solver: Linear solver backend name (``auto``, ``pardiso``, ``superlu``).
         contact_tolerance: Relative gap tolerance of the KKT check (times the model size).
         max_active_set_iterations: Newton solves allowed to settle the active set per step.
+        segmentation_times: Times at which the 3D mortar segmentation is written (at the first
+            accepted step that reaches each).
     """
 
     time_step: float
@@ -50,6 +52,7 @@ class RunSettings:
     linear_solver: str = "auto"
     contact_tolerance: float = 1e-10
     max_active_set_iterations: int = 25
+    segmentation_times: tuple[float, ...] = ()
 
 
 @dataclass(frozen=True)
@@ -225,6 +228,13 @@ def run(
         output.start(model, asm, state, rows[0])
     e0 = abs(c0.total_energy) or 1.0
     dt = settings.time_step
+    pending = sorted(settings.segmentation_times) if output is not None else []
+
+    def segmentation_due(s: State) -> None:
+        while pending and output is not None and s.t >= pending[0] - 1e-9 * dt:
+            output.write_segmentation(model, s, pending.pop(0))
+
+    segmentation_due(state)
     end = settings.end_time
     n_steps = int(np.ceil(end / dt - 1e-9)) if end > 0 else 0
     t_start = _time.perf_counter()
@@ -245,6 +255,7 @@ def run(
                     at_target = abs(state.t - t_target) <= 1e-9 * dt
                     nominal = k + 1 if at_target else -1
                     output.step(model, asm, state, row, nominal, settings.output_every)
+                    segmentation_due(state)
                 if progress is not None:
                     drift = (c.total_energy - work - c0.total_energy) / e0
                     progress(

@@ -10,7 +10,10 @@ from __future__ import annotations
 
 from typing import Protocol
 
+import scipy.sparse as sp
+
 from emcontact._typing import BoolArray, FloatArray, IntArray
+from emcontact.assembly.internal_force import ForceMode
 from emcontact.constraints.base import Constraint
 
 
@@ -20,6 +23,18 @@ class UnilateralConstraint(Constraint, Protocol):
     @property
     def row_nodes(self) -> IntArray:
         """Global node of each row. *Shape:* ``(n_rows,)``."""
+        ...
+
+    def jacobian(
+        self, q: FloatArray, t: float = 0.0, *, rows: BoolArray | None = None
+    ) -> sp.spmatrix:
+        """G(q); with ``rows`` only those rows need to be complete (others may be left out)."""
+        ...
+
+    def force_matrix(
+        self, q_n: FloatArray, q_1: FloatArray, mode: ForceMode, *, rows: BoolArray | None = None
+    ) -> sp.spmatrix:
+        """Force direction matrix; ``rows`` restricts it as in :meth:`jacobian`."""
         ...
 
     def begin_step(self, q_n: FloatArray, q_guess: FloatArray) -> None:

@@ -142,13 +142,17 @@ class MortarContact2D(SurfaceRows):
             return np.zeros(self.n_rows)
         return rows_sum(mortar_weighted_gap_2d(self._local(q)), self._pair_rows, self.n_rows)
 
-    def jacobian(self, q: FloatArray, t: float = 0.0) -> sp.spmatrix:
+    def jacobian(
+        self, q: FloatArray, t: float = 0.0, *, rows: BoolArray | None = None
+    ) -> sp.spmatrix:
         """G(q) = dPhi/dq. *Shape:* ``(n_rows, n_dofs)``."""
         if not self.has_pairs:
             return self._empty()
         return self._rows_matrix(mortar_weighted_gap_gradient_2d(self._local(q)))
 
-    def force_matrix(self, q_n: FloatArray, q_1: FloatArray, mode: ForceMode) -> sp.spmatrix:
+    def force_matrix(
+        self, q_n: FloatArray, q_1: FloatArray, mode: ForceMode, *, rows: BoolArray | None = None
+    ) -> sp.spmatrix:
         """Discrete gradient (energy-momentum), G(q_{n+1/2}) (midpoint) or G(q_{n+1})."""
         if not self.has_pairs:
             return self._empty()

@@ -128,13 +128,17 @@ class NodeToSegmentContact2D(SurfaceRows):
             return np.zeros(self.n_rows)
         return rows_sum(nts_constraints(self._local(q))[:, None], self._pair_rows, self.n_rows)
 
-    def jacobian(self, q: FloatArray, t: float = 0.0) -> sp.spmatrix:
+    def jacobian(
+        self, q: FloatArray, t: float = 0.0, *, rows: BoolArray | None = None
+    ) -> sp.spmatrix:
         """G(q). *Shape:* ``(n_rows, n_dofs)``."""
         if not self.has_pairs:
             return self._empty()
         return self._rows_matrix(nts_gradients(self._local(q))[:, None, :])
 
-    def force_matrix(self, q_n: FloatArray, q_1: FloatArray, mode: ForceMode) -> sp.spmatrix:
+    def force_matrix(
+        self, q_n: FloatArray, q_1: FloatArray, mode: ForceMode, *, rows: BoolArray | None = None
+    ) -> sp.spmatrix:
         """Midpoint gradient (exact discrete gradient of the quadratic Phi) or G(q_{n+1})."""
         if not self.has_pairs:
             return self._empty()

@@ -73,16 +73,16 @@ def gather_pair_coordinates(x: FloatArray, pair_nodes: IntArray) -> FloatArray:
     """Local coordinates of each pair, node by node.
 
     Args:
-        x: Node positions. *Shape:* ``(n_nodes, 2)``.
+        x: Node positions. *Shape:* ``(n_nodes, dim)``, dim = 2 or 3.
         pair_nodes: Nodes of each pair. *Shape:* ``(n_pairs, k)``.
 
     Returns:
-        ``x[pair_nodes]`` flattened per pair. *Shape:* ``(n_pairs, 2 k)``.
+        ``x[pair_nodes]`` flattened per pair. *Shape:* ``(n_pairs, dim k)``.
     """
     xx = np.asarray(x, dtype=np.float64)
     nodes = np.asarray(pair_nodes, dtype=np.int64)
-    if xx.ndim != 2 or xx.shape[1] != 2 or nodes.ndim != 2:
-        raise ValueError("x must have shape (n_nodes, 2) and pair_nodes shape (n_pairs, k)")
+    if xx.ndim != 2 or xx.shape[1] not in (2, 3) or nodes.ndim != 2:
+        raise ValueError("x must have shape (n_nodes, 2 or 3) and pair_nodes shape (n_pairs, k)")
     return np.ascontiguousarray(xx[nodes].reshape(nodes.shape[0], -1))
 
 

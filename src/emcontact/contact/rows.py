@@ -1,4 +1,4 @@
-"""What the 2D contact blocks share: one constraint row per node of a surface.
+"""What the contact blocks share: one constraint row per node of a surface (2D or 3D).
 
 The rows are evaluated on per-pair local coordinates that the block fixes for each step.
 """
@@ -18,20 +18,22 @@ class SurfaceRows:
 
     Args:
         label: Name for messages.
-        surface_segments: Facets whose nodes are the rows. *Shape:* ``(n_s, 2)``.
+        surface_segments: Facets whose nodes are the rows. *Shape:* ``(n_s, nodes per facet)``.
         n_dofs: Size of the global dof vector.
+        dim: Space dimension (2 or 3).
 
     Subclasses set the step's pairs with :meth:`_set_pair_nodes`: ``_nodes`` (global nodes of
     each pair, *shape* ``(n_pairs, k)``), ``_pair_rows`` (row of each of its constraint
     entries, *shape* ``(n_pairs, r)``) and ``_dofs``.
     """
 
-    def __init__(self, label: str, surface_segments: IntArray, n_dofs: int) -> None:
+    def __init__(self, label: str, surface_segments: IntArray, n_dofs: int, dim: int = 2) -> None:
         """Rows are the unique nodes of the surface, in increasing order."""
         self._label = label
         self._n_dofs = n_dofs
+        self._dim = int(dim)
         self._rows = np.unique(np.asarray(surface_segments, dtype=np.int64))
-        row_of = np.full(n_dofs // 2, -1, dtype=np.int64)
+        row_of = np.full(n_dofs // self._dim, -1, dtype=np.int64)
         row_of[self._rows] = np.arange(self._rows.size)
         self._row_of = row_of
         self._nodes = np.empty((0, 2), dtype=np.int64)
@@ -41,7 +43,7 @@ class SurfaceRows:
     def _set_pair_nodes(self, nodes: IntArray, pair_rows: IntArray) -> None:
         self._nodes = nodes
         self._pair_rows = pair_rows
-        self._dofs = pair_dofs(nodes)
+        self._dofs = pair_dofs(nodes, self._dim)
 
     @property
     def label(self) -> str:
@@ -69,11 +71,11 @@ class SurfaceRows:
         return bool(self._nodes.shape[0])
 
     def _local(self, q: FloatArray) -> FloatArray:
-        """Pair coordinates. *Shape:* ``(n_pairs, 2 k)``."""
-        return gather_pair_coordinates(q.reshape(-1, 2), self._nodes)
+        """Pair coordinates. *Shape:* ``(n_pairs, dim k)``."""
+        return gather_pair_coordinates(q.reshape(-1, self._dim), self._nodes)
 
     def _rows_matrix(self, g: FloatArray) -> sp.spmatrix:
-        """Per-pair gradient rows ``(n_pairs, r, 2k)`` as a ``(n_rows, n_dofs)`` matrix."""
+        """Per-pair gradient rows ``(n_pairs, r, dim k)`` as a ``(n_rows, n_dofs)`` matrix."""
         return rows_matrix(g, self._pair_rows, self._dofs, self.n_rows, self._n_dofs)
 
     def _empty(self) -> sp.spmatrix:

@@ -162,12 +162,13 @@ class Stepper:
                 continue
             c = blk.constraint
             lk = lam_c[sl]
-            F = c.force_matrix(q_n, q1, mode)
+            need = act | (lk != 0.0)  # rows whose force or Jacobian row is used below
+            F = c.force_matrix(q_n, q1, mode, rows=need)
             f_k += F.T @ lk
             phis.append(c.values(q1)[act])
             tols.append(c.tolerance(q1, rel)[act])  # rows in their own units (e.g. gap x length)
             if want_tangent:
-                blocks.append(_RowBlock(F, c.jacobian(q1), act))
+                blocks.append(_RowBlock(F, c.jacobian(q1, rows=need), act))
                 T = c.force_tangent(q_n, q1, lk, mode)
                 if T is not None:
                     Ts.append(T)
@@ -239,7 +240,7 @@ class Stepper:
         if lam_c is not None:
             for sl, blk in zip(self._contact_slices(), self.model.contacts, strict=True):
                 if np.any(lam_c[sl]):
-                    f_c += blk.constraint.jacobian(q1).T @ lam_c[sl]
+                    f_c += blk.constraint.jacobian(q1, rows=lam_c[sl] != 0.0).T @ lam_c[sl]
         return f - self.model.external_force(t) - f_c
 
     def _newton(
@@ -385,7 +386,7 @@ class Stepper:
                 continue
             if abs(loss) <= 100.0 * np.finfo(np.float64).eps * energy_scale:
                 continue  # rounding-level loss (persistent contact): nothing to restore
-            w = blk.constraint.jacobian(q1).T @ weight
+            w = blk.constraint.jacobian(q1, rows=weight != 0.0).T @ weight
             u = self._kick_direction(w)
             a = float(u @ (self.model.mass @ u))
             b = float(v1 @ w)

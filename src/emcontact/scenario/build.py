@@ -19,8 +19,11 @@ from emcontact.assembly.mass import dof_mass_matrix, node_mass_matrix
 from emcontact.assembly.sparsity import cell_dof_table
 from emcontact.constraints.base import Constraint
 from emcontact.constraints.nodal import NodalConstraint
+from emcontact.constraints.unilateral import UnilateralConstraint
 from emcontact.contact.mortar_contact_2d import MortarContact2D
+from emcontact.contact.mortar_contact_3d import MortarContact3D, face_areas
 from emcontact.contact.nts_contact_2d import NodeToSegmentContact2D
+from emcontact.contact.nts_contact_3d import NodeToSegmentContact3D
 from emcontact.elements.geometry import cell_geometry
 from emcontact.errors import MeshError, ScenarioError
 from emcontact.integrators.base import Scheme
@@ -173,7 +176,7 @@ def _surface(body: BodyModel, set_name: str | None, key: str) -> IntArray:
 def _contact_blocks(
     specs: tuple[ContactSpec, ...], bodies: dict[str, BodyModel], X: FloatArray, L: float
 ) -> tuple[ContactBlock, ...]:
-    """Unilateral constraint blocks of the declared contact pairs (2D)."""
+    """Unilateral constraint blocks of the declared contact pairs (2D or 3D)."""
     out = []
     for i, c in enumerate(specs):
         nm = bodies[c.nonmortar_body]
@@ -184,15 +187,22 @@ def _contact_blocks(
             if facets.shape[0] == 0:
                 raise ScenarioError(key, "the contact surface has no facets")
         label = f"{c.nonmortar} -> {c.mortar}"
-        lengths = np.linalg.norm(X[s[:, 1]] - X[s[:, 0]], axis=1)
-        lengths_m = np.linalg.norm(X[m[:, 1]] - X[m[:, 0]], axis=1)
-        margin = c.search_margin * float(max(lengths.max(), lengths_m.max()))
-        if c.method is ContactMethod.MORTAR:
-            con: MortarContact2D | NodeToSegmentContact2D = MortarContact2D(
-                label, s, m, X.size, margin, L, nm.thickness
-            )
+        con: UnilateralConstraint
+        if s.shape[1] == 4:  # quad faces of hex8 bodies
+            size = max(face_areas(X, s).max(), face_areas(X, m).max()) ** 0.5
+            margin3 = c.search_margin * float(size)
+            if c.method is ContactMethod.MORTAR:
+                con = MortarContact3D(label, s, m, X.size, margin3, L)
+            else:
+                con = NodeToSegmentContact3D(label, s, m, X.size, margin3, L, X)
         else:
-            con = NodeToSegmentContact2D(label, s, m, X.size, margin, L, nm.thickness, X)
+            lengths = np.linalg.norm(X[s[:, 1]] - X[s[:, 0]], axis=1)
+            lengths_m = np.linalg.norm(X[m[:, 1]] - X[m[:, 0]], axis=1)
+            margin = c.search_margin * float(max(lengths.max(), lengths_m.max()))
+            if c.method is ContactMethod.MORTAR:
+                con = MortarContact2D(label, s, m, X.size, margin, L, nm.thickness)
+            else:
+                con = NodeToSegmentContact2D(label, s, m, X.size, margin, L, nm.thickness, X)
         out.append(ContactBlock(con, c.impact is ImpactTreatment.ENERGY_CONSISTENT))
     return tuple(out)
 
@@ -288,6 +298,7 @@ def run_settings(scenario: Scenario) -> RunSettings:
         time_step=sim.time_step,
         end_time=sim.end_time,
         output_every=sim.output_every,
+        segmentation_times=sim.segmentation_times,
         newton=NewtonOptions(
             sol.residual_tolerance, sol.increment_tolerance, sol.max_iterations, sol.max_step_cuts
         ),

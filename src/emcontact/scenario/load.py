@@ -21,7 +21,7 @@ Layout of a scenario file::
     [[body.prescribed]]              # PrescribedMotionSpec, optional, repeatable
     [[body.traction]]                # TractionSpec, optional, repeatable
 
-    [[contact]]                      # ContactSpec, optional, repeatable (2D only)
+    [[contact]]                      # ContactSpec, optional, repeatable (2D or 3D)
     nonmortar = "ring"               # a body name, or "body.facet_set"
     mortar = "floor.top"
 

@@ -289,6 +289,9 @@ class SimulationSpec:
         output_every: Write a frame every this many steps (0: only the first and the last).
         mass: Consistent or lumped mass matrix.
         hht_alpha: HHT-alpha parameter in [-1/3, 0] (used by ``integrator = "hht"``).
+        segmentation_times: Times at which the 3D mortar segmentation (the clip polygons of
+            every contact pair) is written as ``segmentation_t<time>.vtu``: at the first
+            accepted step that reaches each time (at most 100 times).
         description: Free text (a top-level ``description`` in TOML lands here).
     """
 
@@ -298,6 +301,7 @@ class SimulationSpec:
     output_every: int = 10
     mass: MassKind = MassKind.CONSISTENT
     hht_alpha: float = -0.1
+    segmentation_times: tuple[float, ...] = ()
     description: str = ""
 
     def __post_init__(self) -> None:
@@ -311,6 +315,22 @@ class SimulationSpec:
             "hht_alpha",
             check_float(
                 self.hht_alpha, "hht_alpha", ge=-1.0 / 3.0, le=0.0, range_text="-1/3 <= x <= 0"
+            ),
+        )
+        times = _as_list(self.segmentation_times)
+        if times is None or len(times) > 100:
+            raise bad_value(
+                "segmentation_times",
+                "expected a list of at most 100 times",
+                self.segmentation_times,
+            )
+        _set(
+            self,
+            "segmentation_times",
+            tuple(
+                sorted(
+                    check_float(x, f"segmentation_times[{i}]", ge=0.0) for i, x in enumerate(times)
+                )
             ),
         )
         _set(self, "description", check_str(self.description, "description"))
@@ -936,12 +956,6 @@ def _check_contacts(
         key = f"contact[{i}]"
         if not isinstance(c, ContactSpec):
             raise bad_value(key, "expected a ContactSpec", c)
-        if dim != 2:
-            raise ScenarioError(
-                key,
-                "3D contact is not supported yet (2D only for now); the bodies of this"
-                f" scenario are {dim}D",
-            )
         for which, body_name, set_name in (
             ("nonmortar", c.nonmortar_body, c.nonmortar_set),
             ("mortar", c.mortar_body, c.mortar_set),
@@ -978,7 +992,7 @@ class Scenario:
         simulation: Time integration and output.
         solver: Newton iteration and linear solver.
         bodies: One or more bodies of the same dimension, with unique names.
-        contacts: Contact pairs between the bodies (``[[contact]]`` in TOML; 2D only).
+        contacts: Contact pairs between the bodies (``[[contact]]`` in TOML; 2D or 3D).
         base_dir: Folder the scenario was read from (relative paths were resolved against it);
             not part of equality.
         name: Scenario name (a top-level ``name`` key, else the file's stem).

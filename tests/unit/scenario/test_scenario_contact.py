@@ -7,9 +7,13 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import pytest
 
+from emcontact.contact.mortar_contact_3d import MortarContact3D
+from emcontact.contact.nts_contact_3d import NodeToSegmentContact3D
 from emcontact.errors import ScenarioError
+from emcontact.scenario.build import build_model
 from emcontact.scenario.load import (
     CONTACT_SOLVER_KEYS,
     apply_overrides,
@@ -357,12 +361,6 @@ CASES: list[tuple[str, Callable[[Data], None], str, str]] = [
         "contact[1]",
         "overlaps contact[0]",
     ),
-    (
-        "contact_3d",
-        only_boxes,
-        "contact[0]",
-        "3D contact is not supported yet (2D only for now)",
-    ),
     ("method", put_pair(method="mortr"), "contact[0].method", "did you mean 'mortar'?"),
     ("impact", put_pair(impact="elastic"), "contact[0].impact", "'energy_consistent', 'plain'"),
     ("margin_neg", put_pair(search_margin=-0.5), "contact[0].search_margin", "x >= 0"),
@@ -418,13 +416,25 @@ def test_unknown_body_message_exactly(tmp_path: Path) -> None:
     assert str(info.value) == "contact[0].mortar: unknown body 'rigth'; did you mean 'right'?"
 
 
-def test_3d_error_comes_first(tmp_path: Path) -> None:
+def test_3d_unknown_body_is_reported(tmp_path: Path) -> None:
     data = two_rings(mortar="nobody")
     only_boxes(data)
     with pytest.raises(ScenarioError) as info:
         scenario_from_dict(data, base_dir=tmp_path)
-    assert info.value.key == "contact[0]"
-    assert "2D only" in info.value.message
+    assert info.value.key == "contact[0].mortar"
+    assert "unknown body 'nobody'" in info.value.message
+
+
+@pytest.mark.parametrize(
+    ("method", "block"), [("mortar", MortarContact3D), ("node_to_segment", NodeToSegmentContact3D)]
+)
+def test_3d_contact_builds_3d_blocks(tmp_path: Path, method: str, block: type) -> None:
+    data = two_rings(nonmortar="left.xmax", mortar="right.xmin", method=method)
+    only_boxes(data)
+    model = build_model(scenario_from_dict(data, base_dir=tmp_path))
+    (c,) = model.contacts
+    assert isinstance(c.constraint, block)
+    assert c.constraint.n_rows == len(np.unique(model.bodies[0].mesh.facet_sets["xmax"]))
 
 
 def test_3d_without_contact_is_fine(tmp_path: Path) -> None:

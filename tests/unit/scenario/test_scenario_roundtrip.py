@@ -129,7 +129,8 @@ def test_to_dict_writes_every_default(tmp_path: Path) -> None:
     d = scenario_to_dict(load_scenario("free_flight_2d"))
     assert set(d) == {"name", "description", "simulation", "solver", "body"}
     assert set(d["simulation"]) == {
-        "integrator", "time_step", "end_time", "output_every", "mass", "hht_alpha"
+        "integrator", "time_step", "end_time", "output_every", "mass", "hht_alpha",
+        "segmentation_times",
     }  # fmt: skip
     assert set(d["solver"]) == {
         "linear_solver", "residual_tolerance", "increment_tolerance", "max_iterations",

@@ -1,0 +1,297 @@
+r"""Mortar segment-to-segment contact in 3D as a unilateral constraint block.
+
+One constraint per nonmortar node A, the weighted gap
+
+.. math:: \Phi_A(q) = \sum_{(s, m)\ni A} \int_{P(s, m)} N_A\, n_0\cdot(y - x)\, dA,
+
+summed over the step's candidate (nonmortar face, mortar face) pairs, each segmented on the
+auxiliary plane of its nonmortar face (:mod:`emcontact.contact.mortar_segments_3d`). Every pair
+contribution is invariant under rigid motions of its eight nodes, so its projected Gonzalez
+discrete gradient (:mod:`emcontact.contact.projected_gradient`) is directional and free of net
+force and torque about the midpoint configuration; so is their sum. The candidate pairs are
+fixed for a step (:meth:`MortarContact3D.begin_step`), so that Phi is the same function at t_n
+and t_{n+1}; pairs that do not overlap contribute exactly zero.
+
+Normals: the face normal of the nonmortar face at its centre, used both to project and to
+measure the gap (one normal for both, as the method requires). It rotates with the face, and
+keeps every pair a function of its own eight nodes (a compact stencil); the price is that the
+projections of neighbouring nonmortar faces meet at their common edge only when the surface is
+flat there, exactly as with the segment normals of the 2D block.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import scipy.sparse as sp
+
+from emcontact._typing import BoolArray, FloatArray, IntArray
+from emcontact.assembly.internal_force import ForceMode
+from emcontact.contact.mortar_gap_3d import (
+    SegmentationError,
+    mortar_pairs_3d,
+    mortar_weighted_gap_3d,
+    mortar_weighted_gap_gradient_3d,
+    mortar_weighted_gap_row_hessians_3d,
+    segmentation_polygons_3d,
+)
+from emcontact.contact.pair_assembly import rows_matrix, rows_sum, square_matrix
+from emcontact.contact.pairs import gather_pair_coordinates
+from emcontact.contact.projected_gradient import projected_discrete_gradient
+from emcontact.contact.rows import SurfaceRows
+from emcontact.contact.search import candidate_segment_pairs
+from emcontact.solvers.newton import StepFailedError
+
+SLIVER = 1e-6
+"""Rows whose overlap weight D_A is below this fraction of int N_A are not evaluated."""
+
+
+def face_areas(x: FloatArray, faces: IntArray) -> FloatArray:
+    """Areas of bilinear quad faces, half the norm of the diagonal cross product.
+
+    Exact for flat faces. *Shapes:* x ``(n_nodes, 3)``, faces ``(n_f, 4)``; returns ``(n_f,)``.
+    """
+    d1 = x[faces[:, 2]] - x[faces[:, 0]]
+    d2 = x[faces[:, 3]] - x[faces[:, 1]]
+    out: FloatArray = 0.5 * np.linalg.norm(np.cross(d1, d2), axis=1)
+    return out
+
+
+class MortarContact3D(SurfaceRows):
+    """Weighted-gap mortar constraints between two surfaces of hex8 bodies.
+
+    Args:
+        label: Name for messages (``nonmortar -> mortar``).
+        nonmortar_faces: Nonmortar facets (quads, outward oriented). *Shape:* ``(n_s, 4)``.
+        mortar_faces: Mortar facets, outward oriented. *Shape:* ``(n_m, 4)``.
+        n_dofs: Size of the global dof vector.
+        margin: Broad-phase margin (a distance).
+        length_scale: Model length scale (for tolerances).
+    """
+
+    def __init__(
+        self,
+        label: str,
+        nonmortar_faces: IntArray,
+        mortar_faces: IntArray,
+        n_dofs: int,
+        margin: float,
+        length_scale: float,
+    ) -> None:
+        """Set up the rows (one per nonmortar node); no pairs until :meth:`begin_step`."""
+        super().__init__(label, nonmortar_faces, n_dofs, dim=3)
+        self._s = np.ascontiguousarray(nonmortar_faces, dtype=np.int64)
+        self._m = np.ascontiguousarray(mortar_faces, dtype=np.int64)
+        if self._s.ndim != 2 or self._s.shape[1] != 4 or self._m.ndim != 2 or self._m.shape[1] != 4:
+            raise ValueError("3D mortar contact needs quad faces (n, 4) on both sides")
+        self._margin = float(margin)
+        self._L = float(length_scale)
+        self._tributary = np.zeros(self.n_rows)
+        self._set_pairs(np.empty((0, 2), dtype=np.int64))
+
+    # -- step definition --------------------------------------------------------------------
+    def _set_pairs(self, pairs: IntArray) -> None:
+        self._weights_cache: tuple[FloatArray, FloatArray] | None = None
+        self._hessians: dict[int, FloatArray] = {}  # per pair: (4, 24, 24), for this step
+        self._pairs = pairs
+        nodes = np.concatenate([self._s[pairs[:, 0]], self._m[pairs[:, 1]]], axis=1)
+        self._set_pair_nodes(np.ascontiguousarray(nodes), self._row_of[nodes[:, :4]])
+
+    def _candidates(self, q_a: FloatArray, q_b: FloatArray | None, margin: float) -> IntArray:
+        xa = q_a.reshape(-1, 3)
+        xb = None if q_b is None else q_b.reshape(-1, 3)
+        return candidate_segment_pairs(
+            xa[self._s], xa[self._m], margin,
+            None if xb is None else xb[self._s], None if xb is None else xb[self._m],
+        )  # fmt: skip
+
+    def begin_step(self, q_n: FloatArray, q_guess: FloatArray) -> None:
+        """Candidate pairs from the boxes of both configurations, inflated by the margin."""
+        self._set_pairs(self._candidates(q_n, q_guess, self._margin))
+        quarter = 0.25 * face_areas(q_n.reshape(-1, 3), self._s)
+        self._tributary = rows_sum(
+            np.repeat(quarter[:, None], 4, axis=1), self._row_of[self._s], self.n_rows
+        )
+
+    def covers(self, q_1: FloatArray) -> bool:
+        """True if every pair whose boxes touch at q_1 is among the step's candidates."""
+        now = self._candidates(q_1, None, 0.0)
+        if now.shape[0] == 0:
+            return True
+        key = self._pairs[:, 0] * self._m.shape[0] + self._pairs[:, 1]
+        key_now = now[:, 0] * self._m.shape[0] + now[:, 1]
+        return bool(np.all(np.isin(key_now, key)))
+
+    def _guard(self, exc: SegmentationError) -> StepFailedError:
+        face = int(self._pairs[exc.pairs[0], 0])
+        mortar = int(self._pairs[exc.pairs[0], 1])
+        return StepFailedError(
+            f"contact {self._label}: nonmortar face {face} against mortar face {mortar} "
+            "could not be segmented (the face is too warped)"
+        )
+
+    def _pair_values(self, local: FloatArray) -> FloatArray:
+        try:
+            return mortar_weighted_gap_3d(local)
+        except SegmentationError as exc:
+            raise self._guard(exc) from exc
+
+    def _pair_gradients(self, local: FloatArray) -> FloatArray:
+        try:
+            return mortar_weighted_gap_gradient_3d(local)
+        except SegmentationError as exc:
+            raise self._guard(exc) from exc
+
+    # -- Constraint protocol ----------------------------------------------------------------
+    def values(self, q: FloatArray, t: float = 0.0) -> FloatArray:
+        """Weighted gaps Phi_A(q). *Shape:* ``(n_rows,)``."""
+        if not self.has_pairs:
+            return np.zeros(self.n_rows)
+        return rows_sum(self._pair_values(self._local(q)), self._pair_rows, self.n_rows)
+
+    def _subset(self, rows: BoolArray | None) -> IntArray | None:
+        """Pairs with a row in ``rows`` (None: all pairs)."""
+        if rows is None:
+            return None
+        return np.flatnonzero(np.any(rows[self._pair_rows], axis=1))
+
+    def _matrix(self, g: FloatArray, pairs: IntArray | None) -> sp.spmatrix:
+        if pairs is None:
+            return self._rows_matrix(g)
+        return rows_matrix(g, self._pair_rows[pairs], self._dofs[pairs], self.n_rows, self._n_dofs)
+
+    def jacobian(
+        self, q: FloatArray, t: float = 0.0, *, rows: BoolArray | None = None
+    ) -> sp.spmatrix:
+        """G(q) = dPhi/dq. *Shape:* ``(n_rows, n_dofs)``.
+
+        With ``rows``, only the pairs of those rows are evaluated (the other rows may be
+        incomplete): the step needs the active rows only.
+        """
+        if not self.has_pairs:
+            return self._empty()
+        sub = self._subset(rows)
+        local = self._local(q) if sub is None else self._local(q)[sub]
+        return self._matrix(self._pair_gradients(local), sub)
+
+    def force_matrix(
+        self, q_n: FloatArray, q_1: FloatArray, mode: ForceMode, *, rows: BoolArray | None = None
+    ) -> sp.spmatrix:
+        """Discrete gradient (energy-momentum), G(q_{n+1/2}) (midpoint) or G(q_{n+1}).
+
+        ``rows`` restricts the evaluation as in :meth:`jacobian`.
+        """
+        if not self.has_pairs:
+            return self._empty()
+        sub = self._subset(rows)
+        ln, l1 = self._local(q_n), self._local(q_1)
+        if sub is not None:
+            ln, l1 = ln[sub], l1[sub]
+        if mode is ForceMode.DISCRETE_GRADIENT:
+            grad = self._pair_gradients(0.5 * (ln + l1))
+            g = projected_discrete_gradient(
+                self._pair_values(ln), self._pair_values(l1), grad, ln, l1, 3
+            )
+        elif mode is ForceMode.MIDPOINT:
+            g = self._pair_gradients(0.5 * (ln + l1))
+        else:
+            g = self._pair_gradients(l1)
+        return self._matrix(g, sub)
+
+    def force_tangent(
+        self, q_n: FloatArray, q_1: FloatArray, lam: FloatArray, mode: ForceMode
+    ) -> sp.spmatrix | None:
+        r"""d(F^T lam)/dq_{n+1} for the Newton matrix.
+
+        :math:`\tfrac12\sum_A\lambda_A\nabla^2\tilde g_A(z)` for the discrete gradient and the
+        midpoint forms (for the discrete gradient this leaves out the derivative of the
+        Gonzalez correction, which vanishes as the step converges to a smooth motion), and
+        :math:`\sum_A\lambda_A\nabla^2\tilde g_A(q_{n+1})` for the endpoint form. Only pairs
+        whose rows carry a multiplier are evaluated, and each pair's four second derivatives
+        are kept for the rest of the step once computed (at the first iterate that loads the
+        pair): the Newton matrix is then exact up to the drift of that iterate, which changes
+        the convergence rate of Newton only, never the converged step.
+        """
+        if not self.has_pairs or not np.any(lam):
+            return None
+        lp = lam[self._pair_rows]
+        loaded = np.flatnonzero(np.any(lp != 0.0, axis=1))
+        new = np.array([p for p in loaded if int(p) not in self._hessians], dtype=np.int64)
+        if new.size:
+            nodes = self._nodes[new]
+            x_n, x_1 = q_n.reshape(-1, 3), q_1.reshape(-1, 3)
+            ln, l1 = gather_pair_coordinates(x_n, nodes), gather_pair_coordinates(x_1, nodes)
+            at = l1 if mode is ForceMode.ENDPOINT else 0.5 * (ln + l1)
+            try:
+                h = mortar_weighted_gap_row_hessians_3d(at)
+            except SegmentationError as exc:
+                raise self._guard(exc) from exc
+            for k, p in enumerate(new):
+                self._hessians[int(p)] = h[k]
+        factor = 1.0 if mode is ForceMode.ENDPOINT else 0.5
+        hs = np.stack([self._hessians[int(p)] for p in loaded])
+        k = factor * np.einsum("pa,paij->pij", lp[loaded], hs)
+        return square_matrix(k, self._dofs[loaded], self._n_dofs)
+
+    # -- UnilateralConstraint ---------------------------------------------------------------
+    def weights(self, q: FloatArray) -> FloatArray:
+        """D_A = sum_B n_AB: the overlap-weighted area of each row. *Shape:* ``(n_rows,)``.
+
+        The last result is kept for the same array ``q``; a new pair set forgets it.
+        """
+        if self._weights_cache is not None and self._weights_cache[0] is q:
+            return self._weights_cache[1]
+        if not self.has_pairs:
+            w = np.zeros(self.n_rows)
+        else:
+            try:
+                _, d, _ = mortar_pairs_3d(self._local(q))
+            except SegmentationError as exc:
+                raise self._guard(exc) from exc
+            w = rows_sum(d.sum(axis=2), self._pair_rows, self.n_rows)
+        self._weights_cache = (q, w)
+        return w
+
+    def evaluable(self, q: FloatArray) -> BoolArray:
+        """Rows whose overlap is more than a sliver: D_A > 1e-6 of the row's own area."""
+        return self.weights(q) > SLIVER * self._tributary
+
+    def tolerance(self, q: FloatArray, relative: float) -> FloatArray:
+        """Tolerance relative * L * D_A: a gap of relative * L, weighted like Phi_A."""
+        return relative * self._L * self.weights(q)
+
+    def gaps(self, q: FloatArray) -> FloatArray:
+        """Averaged gap Phi_A / D_A (NaN where D_A = 0)."""
+        d = self.weights(q)
+        out = np.full(self.n_rows, np.nan)
+        ok = d > 0.0
+        out[ok] = self.values(q)[ok] / d[ok]
+        return out
+
+    def pressures(self, q: FloatArray, lam: FloatArray) -> FloatArray:
+        """Nodal pressure lambda_A (standard multipliers interpolate the pressure)."""
+        return np.asarray(lam, dtype=np.float64).copy()
+
+    # -- output -----------------------------------------------------------------------------
+    def segmentation(self, q: FloatArray) -> tuple[FloatArray, list[IntArray], IntArray]:
+        """The clip polygons of the step's pairs at q (for output).
+
+        Returns:
+            ``(points, polygons, faces)``: polygon vertices (*shape* ``(n_points, 3)``), the
+            vertex ids of each polygon, and the (nonmortar, mortar) face pair of each polygon
+            (*shape* ``(n_polygons, 2)``).
+        """
+        if not self.has_pairs:
+            return np.zeros((0, 3)), [], np.zeros((0, 2), dtype=np.int64)
+        pts, counts = segmentation_polygons_3d(self._local(q))
+        keep = np.flatnonzero(counts > 0)
+        points = [pts[p, : counts[p]] for p in keep]
+        polys: list[IntArray] = []
+        start = 0
+        for p in keep:
+            polys.append(np.arange(start, start + counts[p], dtype=np.int64))
+            start += int(counts[p])
+        allpts = np.concatenate(points) if points else np.zeros((0, 3))
+        return allpts, polys, self._pairs[keep]
+
+
+__all__ = ["MortarContact3D", "face_areas"]

@@ -1,0 +1,266 @@
+r"""Vectorised 3D mortar pair evaluations: weighted gaps, mortar integrals and their derivatives.
+
+Pair coordinates are the nonmortar face nodes then the mortar face nodes,
+:math:`[x_1, \dots, x_4, y_1, \dots, y_4]`, flattened node-major: *shape* ``(n_pairs, 24)``.
+Each pair contributes to the weighted gaps of its four nonmortar nodes
+(:mod:`emcontact.contact.mortar_segments_3d`).
+
+Derivatives are taken by the **complex step**: the segmentation kernel runs on complex
+coordinates :math:`q + i h e_j` (:math:`h = 10^{-30}`) and
+:math:`\partial \tilde g_A/\partial q_j = \operatorname{Im} \tilde g_A(q + i h e_j)/h`, exact to
+round-off, including the motion of the clip polygon (all branch decisions use real parts, so
+the segmentation topology is that of :math:`q`). Second derivatives (Newton matrices only) are
+differences of these exact gradients.
+"""
+
+from __future__ import annotations
+
+import numba
+import numpy as np
+
+from emcontact._typing import FloatArray, IntArray
+from emcontact.contact.mortar_segments_3d import (
+    MAX_GAUSS,
+    MAX_POLY,
+    STATUS_OK,
+    pair_frame,
+    segment_pair,
+    segment_pair_recorded,
+    segment_pair_replayed,
+)
+
+COMPLEX_STEP = 1e-170
+"""Imaginary step of the complex-step derivatives. Its square underflows to zero, so the real
+parts of a complex evaluation equal the real evaluation bit for bit (no product of two
+imaginary parts survives) and every branch of the segmentation is taken the same way, even at
+exactly degenerate configurations such as coincident edges."""
+
+HESSIAN_STEP = 1e-7
+"""Forward-difference step of the second derivatives, relative to the pair's face size."""
+
+
+def _as_pairs(local: FloatArray) -> FloatArray:
+    arr = np.ascontiguousarray(local, dtype=np.float64)
+    if arr.ndim != 2 or arr.shape[1] != 24:
+        raise ValueError(f"pair coordinates must have shape (n_pairs, 24), got {np.shape(local)}")
+    return arr
+
+
+@numba.njit(cache=True, parallel=True)
+def _evaluate(local):  # type: ignore[no-untyped-def]
+    n_p = local.shape[0]
+    g = np.zeros((n_p, 4))
+    d = np.zeros((n_p, 4, 4))
+    m = np.zeros((n_p, 4, 4))
+    status = np.zeros(n_p, dtype=np.int64)
+    for p in numba.prange(n_p):
+        poly = np.empty((MAX_POLY, 2))
+        st, _ = segment_pair(local[p].reshape(8, 3), g[p], d[p], m[p], poly)
+        status[p] = st
+    return g, d, m, status
+
+
+@numba.njit(cache=True, parallel=True)
+def _gradient(local):  # type: ignore[no-untyped-def]
+    n_p = local.shape[0]
+    out = np.zeros((n_p, 4, 24))
+    status = np.zeros(n_p, dtype=np.int64)
+    has = np.zeros(n_p, dtype=np.bool_)
+    n_vert = np.zeros(n_p, dtype=np.int64)
+    starts = np.empty((n_p, MAX_GAUSS, 4))
+    for p in numba.prange(n_p):
+        g = np.empty(4)
+        d = np.empty((4, 4))
+        m = np.empty((4, 4))
+        poly = np.empty((MAX_POLY, 2))
+        st, nv = segment_pair_recorded(local[p].reshape(8, 3), g, d, m, poly, starts[p])
+        status[p] = st
+        n_vert[p] = nv
+        has[p] = st == STATUS_OK and nv > 0
+    work = np.flatnonzero(has)
+    n_w = work.shape[0]
+    for task in numba.prange(n_w * 24):
+        p = work[task // 24]
+        j = task % 24
+        xy = np.empty((8, 3), dtype=np.complex128)
+        g = np.empty(4, dtype=np.complex128)
+        d = np.empty((4, 4), dtype=np.complex128)
+        m = np.empty((4, 4), dtype=np.complex128)
+        poly = np.empty((MAX_POLY, 2), dtype=np.complex128)
+        for k in range(24):
+            xy[k // 3, k % 3] = local[p, k]
+        xy[j // 3, j % 3] += 1j * COMPLEX_STEP
+        st, nv = segment_pair_replayed(xy, g, d, m, poly, starts[p])
+        if nv != n_vert[p]:  # a different clip polygon: no replay (not expected, see above)
+            st, nv = segment_pair(xy, g, d, m, poly)
+        for a in range(4):
+            out[p, a, j] = g[a].imag / COMPLEX_STEP
+    return out, status
+
+
+@numba.njit(cache=True)
+def _face_size(local):  # type: ignore[no-untyped-def]
+    n_p = local.shape[0]
+    out = np.empty(n_p)
+    for p in range(n_p):
+        s = 0.0
+        for half in range(2):
+            o = 12 * half
+            dx = local[p, o + 6] - local[p, o]
+            dy = local[p, o + 7] - local[p, o + 1]
+            dz = local[p, o + 8] - local[p, o + 2]
+            s = max(s, np.sqrt(dx * dx + dy * dy + dz * dz))
+        out[p] = s if s > 0.0 else 1.0
+    return out
+
+
+def _check(status: IntArray) -> None:
+    bad = np.flatnonzero(status != STATUS_OK)
+    if bad.size:
+        raise SegmentationError(bad, status[bad])
+
+
+class SegmentationError(ValueError):
+    """Pairs that could not be segmented (a badly warped face, or a failed back-projection)."""
+
+    def __init__(self, pairs: IntArray, status: IntArray) -> None:
+        self.pairs = pairs
+        self.status = status
+        super().__init__(f"{pairs.size} pair(s) could not be segmented (first: pair {pairs[0]})")
+
+
+def mortar_pairs_3d(local: FloatArray) -> tuple[FloatArray, FloatArray, FloatArray]:
+    r"""Weighted gaps and mortar integrals of each pair.
+
+    Args:
+        local: Pair coordinates. *Shape:* ``(n_pairs, 24)``.
+
+    Returns:
+        ``(g, D, M)``: :math:`\tilde g_A` (*shape* ``(n_pairs, 4)``),
+        :math:`D_{AB} = \int N_A N_B` and :math:`M_{AC} = \int N_A \hat N_C`
+        (*shape* ``(n_pairs, 4, 4)`` each).
+
+    Raises:
+        SegmentationError: For pairs whose nonmortar face is too warped to segment.
+    """
+    g, d, m, status = _evaluate(_as_pairs(local))
+    _check(status)
+    return g, d, m
+
+
+def mortar_weighted_gap_3d(local: FloatArray) -> FloatArray:
+    """Weighted-gap contributions of each pair to its nonmortar nodes. *Shape:* ``(n_pairs, 4)``."""
+    return mortar_pairs_3d(local)[0]
+
+
+def mortar_weighted_gap_gradient_3d(local: FloatArray) -> FloatArray:
+    r"""Exact gradients :math:`\partial \tilde g_A / \partial q` (complex step).
+
+    Args:
+        local: Pair coordinates. *Shape:* ``(n_pairs, 24)``.
+
+    Returns:
+        *Shape:* ``(n_pairs, 4, 24)``.
+    """
+    out, status = _gradient(_as_pairs(local))
+    _check(status)
+    result: FloatArray = out
+    return result
+
+
+def mortar_weighted_gap_row_hessians_3d(local: FloatArray) -> FloatArray:
+    r"""Second derivatives :math:`\nabla^2\tilde g_A` of each pair's four rows.
+
+    From forward and backward differences of the exact gradients (step :data:`HESSIAN_STEP`
+    times the pair's face size), combined entry by entry with the *minmod* rule: the one of
+    smaller magnitude where both have the same sign, zero otherwise. Where the weighted gap is
+    smooth both agree to O(h); where the step crosses a change of the clip polygon's topology
+    (for instance coincident nonmortar and mortar edges, where the gradient has a jump) one of
+    them is of the order jump / h and is discarded instead of spoiling the Newton matrix.
+    The result is symmetrised.
+
+    Args:
+        local: Pair coordinates. *Shape:* ``(n_pairs, 24)``.
+
+    Returns:
+        *Shape:* ``(n_pairs, 4, 24, 24)``.
+    """
+    x = _as_pairs(local)
+    h = HESSIAN_STEP * _face_size(x)
+    g0 = mortar_weighted_gap_gradient_3d(x)
+    out = np.empty((x.shape[0], 4, 24, 24))
+    for j in range(24):
+        xp = x.copy()
+        xp[:, j] += h
+        fwd = (mortar_weighted_gap_gradient_3d(xp) - g0) / h[:, None, None]
+        xp[:, j] -= 2.0 * h
+        bwd = (g0 - mortar_weighted_gap_gradient_3d(xp)) / h[:, None, None]
+        small = np.where(np.abs(fwd) <= np.abs(bwd), fwd, bwd)
+        out[:, :, :, j] = np.where(fwd * bwd > 0.0, small, 0.0)
+    result: FloatArray = 0.5 * (out + out.transpose(0, 1, 3, 2))
+    return result
+
+
+def mortar_weighted_gap_hessian_3d(local: FloatArray, lam: FloatArray) -> FloatArray:
+    r"""Second derivative of :math:`\sum_A \lambda_A \tilde g_A` per pair (Newton matrices).
+
+    Args:
+        local: Pair coordinates. *Shape:* ``(n_pairs, 24)``.
+        lam: Multipliers of the pair's four rows. *Shape:* ``(n_pairs, 4)``.
+
+    Returns:
+        *Shape:* ``(n_pairs, 24, 24)``; entry (p, i, j) = d(sum_A lam_A dg_A/dq_i)/dq_j.
+    """
+    x = _as_pairs(local)
+    lp = np.asarray(lam, dtype=np.float64).reshape(x.shape[0], 4)
+    out: FloatArray = np.einsum("pa,paij->pij", lp, mortar_weighted_gap_row_hessians_3d(x))
+    return out
+
+
+@numba.njit(cache=True)
+def _polygons(local):  # type: ignore[no-untyped-def]
+    n_p = local.shape[0]
+    pts = np.zeros((n_p, MAX_POLY, 3))
+    counts = np.zeros(n_p, dtype=np.int64)
+    g = np.empty(4)
+    d = np.empty((4, 4))
+    m = np.empty((4, 4))
+    poly = np.empty((MAX_POLY, 2))
+    for p in range(n_p):
+        xy = local[p].reshape(8, 3)
+        st, nv = segment_pair(xy, g, d, m, poly)
+        if st != STATUS_OK or nv == 0:
+            continue
+        fr = pair_frame(xy[:4])
+        counts[p] = nv
+        for v in range(nv):
+            for k in range(3):
+                pts[p, v, k] = fr[0, k] + poly[v, 0] * fr[1, k] + poly[v, 1] * fr[2, k]
+    return pts, counts
+
+
+def segmentation_polygons_3d(local: FloatArray) -> tuple[FloatArray, IntArray]:
+    """The clip polygons of each pair, on the nonmortar face's auxiliary plane, in 3D.
+
+    Args:
+        local: Pair coordinates. *Shape:* ``(n_pairs, 24)``.
+
+    Returns:
+        ``(points, counts)``: vertices (*shape* ``(n_pairs, MAX_POLY, 3)``, valid up to
+        ``counts[p]``) and the vertex count of each pair (0: no polygon). *Shape:* ``(n_pairs,)``.
+    """
+    pts, counts = _polygons(_as_pairs(local))
+    return pts, counts
+
+
+__all__ = [
+    "COMPLEX_STEP",
+    "HESSIAN_STEP",
+    "SegmentationError",
+    "mortar_pairs_3d",
+    "mortar_weighted_gap_3d",
+    "mortar_weighted_gap_gradient_3d",
+    "mortar_weighted_gap_hessian_3d",
+    "mortar_weighted_gap_row_hessians_3d",
+    "segmentation_polygons_3d",
+]

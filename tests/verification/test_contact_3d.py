@@ -1,0 +1,185 @@
+"""3D contact verification: the mortar patch test, persistent contact and the coarse tori.
+
+* Patch test: two stacked non-matching hex8 blocks in homogeneous uniaxial compression
+  (Saint Venant-Kirchhoff, nu = 0, so F = diag(1, 1, 1 - e) is exact for the two-body
+  problem). The interface pressure must be uniform and equal to |sigma_33|: <= 1e-8 relative.
+* Persistent contact: a spinning tube inside a tube, pressed outward all round by its
+  centrifugal action. Energy <= 1e-10, momenta <= 1e-12 (relative).
+* The coarse two-tori impact (built-in ``tori`` with fewer cells), through impact and with
+  the energy-consistent treatment: momenta <= 1e-10, energy <= 1e-8 (relative),
+  min_gap >= -1e-8 x tube radius.
+
+Newton tolerances are 1e-10 (the defaults) unless stated.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pytest
+
+from emcontact.api import simulate
+from emcontact.mesh import generate
+from emcontact.mesh.io import write_mesh
+from emcontact.mesh.mesh import CellType, Mesh
+from emcontact.model import Model
+from emcontact.scenario.build import build
+from emcontact.scenario.load import load_scenario, scenario_from_dict
+from emcontact.simulation import Results, run
+
+E_PATCH = 100.0
+HALF = 0.5
+PUSH = 1e-3
+
+
+def _block(name: str, origin: list[float], size: list[float], cells: list[int],
+           **extra: Any) -> dict[str, Any]:  # fmt: skip
+    mat = {"model": "saint_venant_kirchhoff", "youngs_modulus": E_PATCH, "poisson_ratio": 0.0,
+           "density": 1.0}  # fmt: skip
+    mesh = {"generator": "box", "origin": origin, "size": size, "cells": cells}
+    return {"name": name, "mesh": mesh, "material": mat, **extra}
+
+
+def _patch(nonmortar: str, mortar: str) -> tuple[Model, Results]:
+    sc = scenario_from_dict({
+        "simulation": {"integrator": "static", "time_step": 0.5, "end_time": 1.0,
+                       "output_every": 0},
+        "solver": {"residual_tolerance": 1e-12, "increment_tolerance": 1e-12},
+        "body": [
+            _block("lower", [0.0, 0.0, 0.0], [1.0, 1.0, HALF], [3, 3, 1], fixed=["zmin"]),
+            _block("upper", [0.0, 0.0, HALF], [1.0, 1.0, HALF], [2, 2, 1],
+                   prescribed=[{"node_set": "zmax", "displacement": [0.0, 0.0, -PUSH],
+                                "ramp_time": 1.0}]),
+        ],
+        "contact": [{"nonmortar": nonmortar, "mortar": mortar, "method": "mortar"}],
+    })  # fmt: skip
+    problem = build(sc)
+    res = run(problem.model, problem.scheme, problem.settings)
+    assert res.completed, res.message
+    return problem.model, res
+
+
+@pytest.mark.parametrize(
+    ("nonmortar", "mortar"), [("upper.zmin", "lower.zmax"), ("lower.zmax", "upper.zmin")]
+)
+def test_mortar_3d_passes_the_contact_patch_test(nonmortar: str, mortar: str) -> None:
+    model, res = _patch(nonmortar, mortar)
+    c = model.contacts[0].constraint
+    q = res.final_state.q
+    p = c.pressures(q, res.final_state.contact_lam)
+    e = PUSH / (2.0 * HALF)
+    sigma33 = (1.0 - e) * E_PATCH * 0.5 * ((1.0 - e) ** 2 - 1.0)
+    X = model.reference
+    exact = np.column_stack([X[:, 0], X[:, 1], (1.0 - e) * X[:, 2]])
+    pos_err = float(np.abs(q.reshape(-1, 3) - exact).max())
+    spread = float(np.abs(p - p.mean()).max() / abs(p.mean()))
+    mean_err = abs(p.mean() - abs(sigma33)) / abs(sigma33)
+    print(
+        f"\n3D mortar patch test {nonmortar} -> {mortar}: {p.size} nonmortar nodes, "
+        f"mean p = {p.mean():.12g} (exact {abs(sigma33):.12g}, rel. error {mean_err:.2e}), "
+        f"max |p - mean| / mean = {spread:.2e} (tol 1e-8), position error {pos_err:.2e}"
+    )
+    assert res.final_state.contact_active.all()
+    assert spread <= 1e-8
+    assert mean_err <= 1e-8
+    assert pos_err <= 1e-10
+
+
+def _tube(path: Path, r_in: float, r_out: float, around: int, z0: float, z1: float) -> str:
+    """A hollow cylinder of hex8 cells (one cell through the wall and along the axis), the
+    2D ring extruded from z0 to z1; facet sets ``outer`` and ``inner``. Written to ``path``."""
+    ring = generate.ring(r_in, r_out, around, 1)
+    n = ring.nodes.shape[0]
+    nodes = np.concatenate([np.column_stack([ring.nodes, np.full(n, z)]) for z in (z0, z1)])
+    cells = np.concatenate([ring.cells, ring.cells + n], axis=1)
+
+    def faces(edges: np.ndarray) -> np.ndarray:
+        return np.column_stack([edges[:, 0], edges[:, 1], edges[:, 1] + n, edges[:, 0] + n])
+
+    mesh = Mesh(
+        nodes, cells, CellType.HEX8,
+        facet_sets={k: faces(np.asarray(ring.facet_sets[k])) for k in ("outer", "inner")},
+    )  # fmt: skip
+    write_mesh(path, mesh)
+    return str(path)
+
+
+def _tube_body(name: str, path: str, v: list[float], omega: float) -> dict[str, Any]:
+    return {
+        "name": name,
+        "mesh": {"generator": "file", "path": path, "dim": 3},
+        "material": {"model": "neo_hookean", "youngs_modulus": 100.0, "poisson_ratio": 0.1,
+                     "density": 0.01},
+        "initial_velocity": v,
+        "initial_angular_velocity": [0.0, 0.0, omega],
+    }  # fmt: skip
+
+
+def test_persistent_3d_contact_conserves_energy_and_momenta(tmp_path: Path) -> None:
+    """A spinning tube inside a tube (matching surfaces, touching at rest), the 3D version of
+    the 2D ring test: the centrifugal action presses the inner tube outward all round, so its
+    whole outer surface stays in contact while both drift and deform."""
+    # the inner tube is shorter: flush ends would make nonmortar and mortar edges coincide,
+    # where the exact segmentation has a kink (docs/theory/contact-3d.md)
+    outer = _tube(tmp_path / "outer.vtu", 4.0, 5.0, 24, 0.0, 1.2)
+    inner = _tube(tmp_path / "inner.vtu", 3.0, 4.0, 24, 0.1, 1.1)
+    sc = scenario_from_dict({
+        "simulation": {"time_step": 0.05, "end_time": 2.0, "output_every": 0},
+        "body": [_tube_body("outer", outer, [1.0, 0.5, 0.2], 0.0),
+                 _tube_body("inner", inner, [1.0, 0.5, 0.2], 3.0)],
+        "contact": [{"nonmortar": "inner.outer", "mortar": "outer.inner", "method": "mortar",
+                     "impact": "plain"}],
+    }, base_dir=tmp_path)  # fmt: skip
+    res = simulate(sc)
+    assert res.completed, res.message
+    h = res.history
+    act = h["active_contacts"][1:]
+    E = h["total_energy"]
+    dE = np.abs(E - E[0]).max() / E[0]
+    L = np.column_stack([h[f"linear_momentum_{a}"] for a in "xyz"])
+    J = np.column_stack([h[f"angular_momentum_{a}"] for a in "xyz"])
+    dL = np.abs(L - L[0]).max() / np.linalg.norm(L[0])
+    dJ = np.abs(J - J[0]).max() / np.linalg.norm(J[0])
+    print(
+        f"\npersistent 3D contact, {act.size} steps, active nodes {act.min():.0f}..{act.max():.0f}"
+        f" of 48: energy {dE:.2e} (tol 1e-10), L {dL:.2e}, J {dJ:.2e} (tol 1e-12), "
+        f"impact loss {h['impact_energy_loss'].sum():.2e}, min gap {np.nanmin(h['min_gap']):.2e}"
+    )
+    assert np.all(act == 48)  # every nonmortar node in contact at every step
+    assert np.ptp(h["strain_energy"]) > 0.01 * E[0]  # it vibrates
+    assert dE <= 1e-10
+    assert dL <= 1e-12 and dJ <= 1e-12
+    assert np.nanmin(h["min_gap"]) >= -1e-8
+
+
+COARSE_TORI = [
+    "body[0].mesh.cells_major=16", "body[0].mesh.cells_minor=8",
+    "body[1].mesh.cells_major=16", "body[1].mesh.cells_minor=8",
+    "simulation.end_time=1.6", "simulation.output_every=0",
+]  # fmt: skip
+
+
+def test_coarse_tori_impact_conserves_momenta_and_energy() -> None:
+    res = simulate(load_scenario("tori", overrides=COARSE_TORI))
+    assert res.completed, res.message
+    h = res.history
+    act = h["active_contacts"]
+    E = h["total_energy"]
+    dE = np.abs(E - E[0]).max() / E[0]
+    L = np.column_stack([h[f"linear_momentum_{a}"] for a in "xyz"])
+    J = np.column_stack([h[f"angular_momentum_{a}"] for a in "xyz"])
+    dL = np.abs(L - L[0]).max() / np.linalg.norm(L[0])
+    dJ = np.abs(J - J[0]).max() / np.linalg.norm(J[0])
+    min_gap = float(np.nanmin(h["min_gap"]))
+    print(
+        f"\ncoarse tori to t = 1.6: {int((act > 0).sum())} contact steps (max {act.max():.0f} "
+        f"active), energy {dE:.2e} (tol 1e-8), L {dL:.2e}, J {dJ:.2e} (tol 1e-10), min gap "
+        f"{min_gap:.2e} (tol {-1e-8 * 24.0:.1e}), impact energy restored "
+        f"{h['impact_energy_restored'].sum():.3e} of E0 = {E[0]:.4e}"
+    )
+    assert (act > 0).sum() >= 5  # the tori do collide
+    assert dE <= 1e-8
+    assert dL <= 1e-10 and dJ <= 1e-10
+    assert min_gap >= -1e-8 * 24.0
