@@ -88,6 +88,12 @@ class MortarContact3D(SurfaceRows):
         self._tributary = np.zeros(self.n_rows)
         self._set_pairs(np.empty((0, 2), dtype=np.int64))
 
+    costly_second_derivatives = True
+    """The pair second derivatives (about 5 ms per pair) cost more than the Newton iterations
+    they save when a mass term dominates the Newton matrix; the stepper then leaves them out
+    (measured on the coarse tori: 14 % more iterations, 21 % less time; the full model has
+    16 times more pairs per contact area)."""
+
     # -- step definition --------------------------------------------------------------------
     def _set_pairs(self, pairs: IntArray) -> None:
         self._weights_cache: tuple[FloatArray, FloatArray] | None = None

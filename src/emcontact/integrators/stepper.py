@@ -22,8 +22,9 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
+from numpy.typing import NDArray
 
-from emcontact._typing import BoolArray, FloatArray
+from emcontact._typing import BoolArray, FloatArray, IntArray
 from emcontact.assembly.internal_force import ForceMode
 from emcontact.assembly.sparsity import pattern_positions
 from emcontact.assembly.system import InternalForceAssembler
@@ -59,6 +60,22 @@ class _Solution:
     residual_reference: float
     constraint_norm: float
     work: float
+
+
+_CsrPlan = tuple[int, IntArray, IntArray, IntArray, NDArray[np.int32], NDArray[np.int32]]
+"""(size, triplet rows, triplet cols, CSR slot of each triplet, CSR indices, CSR indptr)."""
+
+
+def _csr_plan(size: int, rows: IntArray, cols: IntArray) -> _CsrPlan:
+    """Where each (row, col) triplet lands in the CSR storage of the summed matrix."""
+    key = rows.astype(np.int64) * size + cols
+    unique, slot = np.unique(key, return_inverse=True)
+    u_rows = unique // size
+    indices = (unique - u_rows * size).astype(np.int32)
+    indptr = np.zeros(size + 1, dtype=np.int32)
+    np.add.at(indptr, u_rows + 1, 1)
+    np.cumsum(indptr, out=indptr)
+    return (size, rows.copy(), cols.copy(), slot.reshape(-1).astype(np.int64), indices, indptr)
 
 
 class Stepper:
@@ -101,6 +118,9 @@ class Stepper:
         self._L = max(model.length_scale(), 1e-300)
         self._row_offsets = np.cumsum([0] + [c.n_rows for c in model.constraints])
         self._contact_offsets = np.cumsum([0] + [c.constraint.n_rows for c in model.contacts])
+        # how the triplets of the last Newton matrix map onto CSR storage (reused while the
+        # triplet pattern repeats, i.e. for every iteration of one Newton solve)
+        self._csr_plan: _CsrPlan | None = None
 
     # -- contact helpers --------------------------------------------------------------------
     def _contact_slices(self) -> list[slice]:
@@ -132,13 +152,17 @@ class Stepper:
         active: BoolArray,
         t1: float,
         want_tangent: bool = True,
+        inertial: bool = False,
     ) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray, list[_RowBlock], list[sp.spmatrix]]:
         """Constraint forces, residuals, matrices and tangents of one Newton iterate.
 
         Returns F^T lambda of the bilateral and of the contact rows, Phi of the enforced rows and
         their tolerances (increment_tolerance * L for nodal rows, the block's own tolerance for
         contact rows, whose Phi is a weighted gap), their F and G (as :class:`_RowBlock`,
-        enforced rows marked) and the force tangents.
+        enforced rows marked) and the force tangents. With ``inertial`` (a step with a mass
+        term) the force tangents of blocks whose ``costly_second_derivatives`` is set are left
+        out of the Newton matrix: there the mass term dominates it, and the second derivatives
+        cost more than the Newton iterations they save (benchmarks/README.md).
         """
         mode = self.scheme.force_mode
         f_b = np.zeros(self.model.n_dofs)
@@ -169,6 +193,8 @@ class Stepper:
             tols.append(c.tolerance(q1, rel)[act])  # rows in their own units (e.g. gap x length)
             if want_tangent:
                 blocks.append(_RowBlock(F, c.jacobian(q1, rows=need), act))
+                if inertial and getattr(c, "costly_second_derivatives", False):
+                    continue
                 T = c.force_tangent(q_n, q1, lk, mode)
                 if T is not None:
                     Ts.append(T)
@@ -220,11 +246,18 @@ class Stepper:
                         vals.append(scale * v)
                 offset += int(b.rows.sum()) if b.rows is not None else b.F.shape[0]
         size = n + m
-        A = sp.csr_matrix(
-            (np.concatenate(vals), (np.concatenate(rows), np.concatenate(cols))),
-            shape=(size, size),
-        )
-        return A, scale
+        r_all, c_all, v_all = np.concatenate(rows), np.concatenate(cols), np.concatenate(vals)
+        plan = self._csr_plan
+        if (
+            plan is None
+            or plan[0] != size
+            or not (np.array_equal(plan[1], r_all) and np.array_equal(plan[2], c_all))
+        ):
+            plan = _csr_plan(size, r_all, c_all)
+            self._csr_plan = plan
+        _, _, _, slot, indices, indptr = plan
+        data = np.bincount(slot, weights=v_all, minlength=indices.shape[0])
+        return sp.csr_matrix((data, indices, indptr), shape=(size, size)), scale
 
     def force_term(self, state: State, q1: FloatArray, lam: FloatArray, t: float,
                    lam_c: FloatArray | None = None) -> FloatArray:  # fmt: skip
@@ -271,7 +304,7 @@ class Stepper:
                 raise StepFailedError(f"inverted element in body {bad.body!r}, cell {bad.cell}")
             inertia = co.c_mass * (self.model.mass @ (d - co.d_hat)) if co.c_mass else 0.0
             f_b, f_k, phi, phi_tol, blocks, Ts = self._constraint_terms(
-                state.q, q1, lam, lam_c, active, t1, want_tangent
+                state.q, q1, lam, lam_c, active, t1, want_tangent, bool(co.c_mass)
             )
             R = inertia + co.w_new * (f_int - f_ext - f_b - f_k)
             if r_old is not None:

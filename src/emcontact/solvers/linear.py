@@ -587,6 +587,7 @@ class PardisoSolver(_DirectSolverBase):
 
     def __init__(self, *, residual_tol: float | None = DEFAULT_RESIDUAL_TOL) -> None:
         super().__init__(residual_tol=residual_tol)
+        _locate_mkl_rt()  # before the import: importing pypardiso creates a solver already
         try:
             from pypardiso.pardiso_wrapper import PyPardisoSolver
         except ImportError as exc:
@@ -595,7 +596,6 @@ class PardisoSolver(_DirectSolverBase):
                 "install it with 'pip install pypardiso', or choose linear solver 'superlu'"
             ) from exc
         try:
-            _locate_mkl_rt()
             ps = PyPardisoSolver(mtype=11)
         except (ImportError, OSError) as exc:
             raise SolverError(

@@ -1,0 +1,133 @@
+"""Where the time of the contact steps of the built-in ``tori`` collision goes.
+
+Runs ``tori`` (by default the full 2 x 3120-cell model) from t = 0 to ``--end`` (default 1.3,
+so about 30 contact steps after the first contact at t = 1.02) and accumulates the wall time
+spent in
+
+* ``assemble``: the internal forces and the tangent (``InternalForceAssembler.assemble``);
+* ``factor`` and ``solve``: the sparse direct solver;
+* ``search``: the broad phase and the pair bookkeeping (``begin_step``, ``covers``);
+* ``segmentation``: values and row weights of the contact pairs (one real evaluation each);
+* ``gradients``: exact pair gradients (``jacobian``, ``force_matrix``: complex step);
+* ``hessians``: pair second derivatives for the Newton matrix (``force_tangent``);
+* ``other``: everything else of the run (stepper, Newton matrix, outputs off).
+
+It prints the totals over the contact steps (steps with at least one active row), the Newton
+iterations there, the time per Newton iteration, and the ratio of everything but the
+factorisation to the factorisation (the project's target is <= 30 %).
+
+Run with ``python benchmarks/tori_contact.py [--end T] [--coarse]``; ``--coarse`` uses
+26 x 10 x 1 cells per torus.
+"""
+
+from __future__ import annotations
+
+import argparse
+import functools
+import time
+from collections import defaultdict
+from collections.abc import Callable
+from typing import Any
+
+import numpy as np
+from machine import load_average, machine_lines
+
+from emcontact.assembly.system import InternalForceAssembler
+from emcontact.contact.mortar_contact_3d import MortarContact3D
+from emcontact.scenario.build import build
+from emcontact.scenario.load import load_scenario
+from emcontact.simulation import run
+from emcontact.solvers import linear
+
+TOTALS: dict[str, float] = defaultdict(float)
+CALLS: dict[str, int] = defaultdict(int)
+_ACTIVE: list[str] = []
+
+
+def timed(owner: Any, name: str, label: str) -> None:
+    """Wrap ``owner.name`` so that its wall time is added to ``TOTALS[label]`` (outermost only)."""
+    fn: Callable[..., Any] = getattr(owner, name)
+
+    @functools.wraps(fn)
+    def wrapper(*args: Any, **kwargs: Any) -> Any:
+        if _ACTIVE:  # nested inside another timed call: counted there
+            return fn(*args, **kwargs)
+        _ACTIVE.append(label)
+        t0 = time.perf_counter()
+        try:
+            return fn(*args, **kwargs)
+        finally:
+            TOTALS[label] += time.perf_counter() - t0
+            CALLS[label] += 1
+            _ACTIVE.pop()
+
+    setattr(owner, name, wrapper)
+
+
+def instrument() -> None:
+    """Time the operations listed in the module docstring."""
+    timed(InternalForceAssembler, "assemble", "assemble")
+    for cls in (linear.PardisoSolver, linear.SuperLUSolver):
+        timed(cls, "factor", "factor")
+        timed(cls, "solve", "solve")
+    timed(MortarContact3D, "begin_step", "search")
+    timed(MortarContact3D, "covers", "search")
+    timed(MortarContact3D, "values", "segmentation")
+    timed(MortarContact3D, "weights", "segmentation")
+    timed(MortarContact3D, "jacobian", "gradients")
+    timed(MortarContact3D, "force_matrix", "gradients")
+    timed(MortarContact3D, "force_tangent", "hessians")
+
+
+def main() -> None:
+    """Run the window and print the table."""
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--end", type=float, default=1.3)
+    ap.add_argument("--coarse", action="store_true")
+    args = ap.parse_args()
+    overrides = [f"simulation.end_time={args.end}", "simulation.output_every=0"]
+    if args.coarse:
+        for b in (0, 1):
+            overrides += [f"body[{b}].mesh.cells_major=26", f"body[{b}].mesh.cells_minor=10"]
+    problem = build(load_scenario("tori", overrides=overrides))
+    # warm-up of the compiled kernels on a tiny window, then the measured run
+    warm = build(load_scenario("tori", overrides=[*overrides[1:], "simulation.end_time=0.02"]))
+    run(warm.model, warm.scheme, warm.settings)
+    instrument()
+    load0 = load_average()
+    t0 = time.perf_counter()
+    res = run(problem.model, problem.scheme, problem.settings)
+    wall = time.perf_counter() - t0
+    h = res.history
+    contact = h["active_contacts"] > 0
+    its = int(h["newton_iterations"][contact].sum())
+    its_all = int(h["newton_iterations"].sum())
+    print("\n".join(machine_lines()))
+    print(f"load average before/after: {load0} / {load_average()}")
+    print(
+        f"tori {'coarse 26x10x1' if args.coarse else 'full 104x30x1'}, t = 0 .. {args.end}: "
+        f"{problem.model.n_dofs} dofs, {int(contact.sum())} contact steps of "
+        f"{h['step'].size - 1}, Newton iterations {its} in contact steps ({its_all} in all), "
+        f"step cuts {int(h['step_cuts'].sum())}, completed {res.completed}, wall {wall:.1f} s"
+    )
+    named = sum(TOTALS.values())
+    TOTALS["other"] = wall - named
+    print("\n| part | total s | calls | per Newton iteration (ms) | share |")
+    print("| --- | ---: | ---: | ---: | ---: |")
+    for label in ("assemble", "factor", "solve", "search", "segmentation", "gradients",
+                  "hessians", "other"):  # fmt: skip
+        t = TOTALS[label]
+        print(
+            f"| {label} | {t:.2f} | {CALLS.get(label, 0)} | "
+            f"{1e3 * t / max(its_all, 1):.1f} | {t / wall:.1%} |"
+        )
+    rest = wall - TOTALS["factor"]
+    drift = float(np.abs(h["total_energy"] / h["total_energy"][0] - 1.0).max())
+    print(
+        f"\nall but the factorisation / factorisation = {rest / max(TOTALS['factor'], 1e-12):.0%}"
+        f" (target <= 30 %); energy drift {drift:.2e}"
+    )
+
+
+if __name__ == "__main__":
+    main()
