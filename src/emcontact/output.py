@@ -141,11 +141,11 @@ class RunOutput:
     def write_segmentation(self, model: Model, state: State, requested: float) -> Path | None:
         """The clip polygons of every 3D mortar pair at ``state`` as one VTU file.
 
-        The file is ``segmentation_t<requested>.vtu``; its field data ``time`` holds the time
-        of ``state`` (the first accepted step at or after the requested time). Cell data per
-        polygon: ``contact`` (pair index in the scenario), ``nonmortar_face`` and
-        ``mortar_face`` (facet indices in the pair's surfaces). Blocks without segmentation
-        (2D, node-to-segment) contribute nothing; None is returned when no block has any.
+        The file is ``segmentation_t<requested>.vtu``. Cell data per polygon: ``contact`` (pair
+        index in the scenario), ``nonmortar_face`` and ``mortar_face`` (facet indices in the
+        pair's surfaces) and ``time`` (the time of ``state``: the first accepted step at or
+        after the requested time). Blocks without segmentation (2D, node-to-segment)
+        contribute nothing; no file is written (None is returned) when there is no polygon.
         """
         points: list[FloatArray] = []
         groups: dict[int, list[tuple[FloatArray, int, int, int]]] = {}
@@ -159,23 +159,24 @@ class RunOutput:
                 groups.setdefault(poly.size, []).append((poly + start, k, int(fs), int(fm)))
             points.append(pts)
             start += pts.shape[0]
-        if not points:
-            return None
+        if not groups:
+            return None  # no clip polygon at this time (no pair overlaps): nothing to write
         cells: list[meshio.CellBlock] = []
-        data: dict[str, list[FloatArray]] = {"contact": [], "nonmortar_face": [], "mortar_face": []}
+        data: dict[str, list[FloatArray]] = {
+            "contact": [],
+            "nonmortar_face": [],
+            "mortar_face": [],
+            "time": [],
+        }
         for n in sorted(groups):
             items = groups[n]
             kind = "triangle" if n == 3 else "quad" if n == 4 else "polygon"
             cells.append(meshio.CellBlock(kind, np.array([it[0] for it in items])))
             for name, col in (("contact", 1), ("nonmortar_face", 2), ("mortar_face", 3)):
                 data[name].append(np.array([it[col] for it in items], dtype=np.int64))
-        mesh = meshio.Mesh(
-            np.concatenate(points) if points else np.zeros((0, 3)),
-            cells,
-            cell_data=data,
-            field_data={"time": np.array([state.t])},
-        )
-        path = self.directory / f"segmentation_t{requested:g}.vtu"
+            data["time"].append(np.full(len(items), state.t))
+        mesh = meshio.Mesh(np.concatenate(points), cells, cell_data=data)
+        path = self.directory / f"segmentation_t{requested:.10g}.vtu"
         mesh.write(path)
         return path
 

@@ -34,6 +34,7 @@ from emcontact.contact.mortar_gap_3d import (
     mortar_weighted_gap_row_hessians_3d,
     segmentation_polygons_3d,
 )
+from emcontact.contact.mortar_segments_3d import STATUS_NONCONVEX
 from emcontact.contact.pair_assembly import rows_matrix, rows_sum, square_matrix
 from emcontact.contact.pairs import gather_pair_coordinates
 from emcontact.contact.projected_gradient import projected_discrete_gradient
@@ -90,9 +91,11 @@ class MortarContact3D(SurfaceRows):
 
     costly_second_derivatives = True
     """The pair second derivatives (about 5 ms per pair) cost more than the Newton iterations
-    they save when a mass term dominates the Newton matrix; the stepper then leaves them out
-    (measured on the coarse tori: 14 % more iterations, 21 % less time; the full model has
-    16 times more pairs per contact area)."""
+    they save in dynamic steps, where the mass term c_M M is part of the Newton matrix: the
+    stepper leaves them out of every step with a mass term (energy-momentum, midpoint, Newmark,
+    HHT) and keeps them for quasi-static steps. Measured on the coarse tori to t = 1.6: 14 %
+    more Newton iterations, 21 % less time (benchmarks/README.md); the full model has about
+    16 times more pairs per contact area. The converged step is the same either way."""
 
     # -- step definition --------------------------------------------------------------------
     def _set_pairs(self, pairs: IntArray) -> None:
@@ -127,25 +130,34 @@ class MortarContact3D(SurfaceRows):
         key_now = now[:, 0] * self._m.shape[0] + now[:, 1]
         return bool(np.all(np.isin(key_now, key)))
 
-    def _guard(self, exc: SegmentationError) -> StepFailedError:
-        face = int(self._pairs[exc.pairs[0], 0])
-        mortar = int(self._pairs[exc.pairs[0], 1])
+    def _guard(self, exc: SegmentationError, pairs: IntArray | None = None) -> StepFailedError:
+        """The step failure for a pair that could not be segmented.
+
+        ``pairs``: the step-pair indices of the evaluated subset (None: all pairs).
+        """
+        k = int(exc.pairs[0]) if pairs is None else int(pairs[exc.pairs[0]])
+        face, mortar = int(self._pairs[k, 0]), int(self._pairs[k, 1])
+        why = (
+            "the nonmortar face is too warped"
+            if int(exc.status[0]) == STATUS_NONCONVEX
+            else "a Gauss point could not be mapped back onto the faces"
+        )
         return StepFailedError(
             f"contact {self._label}: nonmortar face {face} against mortar face {mortar} "
-            "could not be segmented (the face is too warped)"
+            f"could not be segmented ({why})"
         )
 
-    def _pair_values(self, local: FloatArray) -> FloatArray:
+    def _pair_values(self, local: FloatArray, pairs: IntArray | None = None) -> FloatArray:
         try:
             return mortar_weighted_gap_3d(local)
         except SegmentationError as exc:
-            raise self._guard(exc) from exc
+            raise self._guard(exc, pairs) from exc
 
-    def _pair_gradients(self, local: FloatArray) -> FloatArray:
+    def _pair_gradients(self, local: FloatArray, pairs: IntArray | None = None) -> FloatArray:
         try:
             return mortar_weighted_gap_gradient_3d(local)
         except SegmentationError as exc:
-            raise self._guard(exc) from exc
+            raise self._guard(exc, pairs) from exc
 
     # -- Constraint protocol ----------------------------------------------------------------
     def values(self, q: FloatArray, t: float = 0.0) -> FloatArray:
@@ -177,7 +189,7 @@ class MortarContact3D(SurfaceRows):
             return self._empty()
         sub = self._subset(rows)
         local = self._local(q) if sub is None else self._local(q)[sub]
-        return self._matrix(self._pair_gradients(local), sub)
+        return self._matrix(self._pair_gradients(local, sub), sub)
 
     def force_matrix(
         self, q_n: FloatArray, q_1: FloatArray, mode: ForceMode, *, rows: BoolArray | None = None
@@ -193,14 +205,14 @@ class MortarContact3D(SurfaceRows):
         if sub is not None:
             ln, l1 = ln[sub], l1[sub]
         if mode is ForceMode.DISCRETE_GRADIENT:
-            grad = self._pair_gradients(0.5 * (ln + l1))
+            grad = self._pair_gradients(0.5 * (ln + l1), sub)
             g = projected_discrete_gradient(
-                self._pair_values(ln), self._pair_values(l1), grad, ln, l1, 3
+                self._pair_values(ln, sub), self._pair_values(l1, sub), grad, ln, l1, 3
             )
         elif mode is ForceMode.MIDPOINT:
-            g = self._pair_gradients(0.5 * (ln + l1))
+            g = self._pair_gradients(0.5 * (ln + l1), sub)
         else:
-            g = self._pair_gradients(l1)
+            g = self._pair_gradients(l1, sub)
         return self._matrix(g, sub)
 
     def force_tangent(
@@ -230,7 +242,7 @@ class MortarContact3D(SurfaceRows):
             try:
                 h = mortar_weighted_gap_row_hessians_3d(at)
             except SegmentationError as exc:
-                raise self._guard(exc) from exc
+                raise self._guard(exc, new) from exc
             for k, p in enumerate(new):
                 self._hessians[int(p)] = h[k]
         factor = 1.0 if mode is ForceMode.ENDPOINT else 0.5
@@ -240,7 +252,7 @@ class MortarContact3D(SurfaceRows):
 
     # -- UnilateralConstraint ---------------------------------------------------------------
     def weights(self, q: FloatArray) -> FloatArray:
-        """D_A = sum_B n_AB: the overlap-weighted area of each row. *Shape:* ``(n_rows,)``.
+        """D_A = sum_B D_AB: the overlap-weighted area of each row. *Shape:* ``(n_rows,)``.
 
         The last result is kept for the same array ``q``; a new pair set forgets it.
         """

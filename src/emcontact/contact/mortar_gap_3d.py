@@ -6,7 +6,7 @@ Each pair contributes to the weighted gaps of its four nonmortar nodes
 (:mod:`emcontact.contact.mortar_segments_3d`).
 
 Derivatives are taken by the **complex step**: the segmentation kernel runs on complex
-coordinates :math:`q + i h e_j` (:math:`h = 10^{-30}`) and
+coordinates :math:`q + i h e_j` (:math:`h =` :data:`COMPLEX_STEP`) and
 :math:`\partial \tilde g_A/\partial q_j = \operatorname{Im} \tilde g_A(q + i h e_j)/h`, exact to
 round-off, including the motion of the clip polygon (all branch decisions use real parts, so
 the segmentation topology is that of :math:`q`). Second derivatives (Newton matrices only) are
@@ -36,7 +36,8 @@ imaginary parts survives) and every branch of the segmentation is taken the same
 exactly degenerate configurations such as coincident edges."""
 
 HESSIAN_STEP = 1e-7
-"""Forward-difference step of the second derivatives, relative to the pair's face size."""
+"""Step of the forward and backward differences of the second derivatives, relative to the
+pair's face size."""
 
 
 def _as_pairs(local: FloatArray) -> FloatArray:
@@ -93,6 +94,8 @@ def _gradient(local):  # type: ignore[no-untyped-def]
         st, nv = segment_pair_replayed(xy, g, d, m, poly, starts[p])
         if nv != n_vert[p]:  # a different clip polygon: no replay (not expected, see above)
             st, nv = segment_pair(xy, g, d, m, poly)
+            if st != STATUS_OK:
+                status[p] = st
         for a in range(4):
             out[p, a, j] = g[a].imag / COMPLEX_STEP
     return out, status

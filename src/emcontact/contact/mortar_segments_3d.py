@@ -225,6 +225,8 @@ def _clip(subject, n_sub, clip, work, out):  # type: ignore[no-untyped-def]
             px = cx
             py = cy
             dp = dc
+            if n_out > MAX_POLY - 2:
+                return -1  # cannot happen for convex quads (at most 8 vertices); guarded
         n_in = n_out
     return n_in
 
@@ -388,6 +390,8 @@ def _segment(xy, g, dmat, mmat, poly, starts, mode):  # type: ignore[no-untyped-
         return STATUS_OK, 0  # seen edge-on from the nonmortar plane: no contact pair
     work = np.empty((MAX_POLY, 2), dtype=xy.dtype)
     nv = _clip(sub, 4, s, work, poly)
+    if nv < 0:
+        return STATUS_NONCONVEX, 0
     if nv < 3:
         return STATUS_OK, 0
     if _polygon_area(poly, nv).real <= SLIVER_3D * area_s.real:

@@ -19,9 +19,13 @@ where :math:`P_z` is the Euclidean orthogonal projector that removes the rigid f
 * :math:`\nabla f(z)` has no net force or torque about :math:`z` because :math:`f` is invariant;
   :math:`w` has none because it is orthogonal to the rigid fields. So forces
   :math:`\lambda\bar\nabla f` conserve linear and angular momentum exactly.
-* When :math:`|w|^2 \le` :data:`RIGID_RTOL` :math:`|\Delta q|^2` (the local motion is a rigid
-  motion to round-off) the correction is dropped: for a finite rigid motion :math:`\Delta q`
-  lies in the span of the rigid fields at :math:`z` and the numerator vanishes as well.
+* When :math:`|w|^2 \le` :data:`RIGID_RTOL` :math:`|\Delta q|^2` (:math:`|w| \le 10^{-7}
+  |\Delta q|`: the local motion is rigid up to a deformation of that relative size) the
+  correction is dropped, because its quotient would be dominated by round-off. For a finite
+  rigid motion :math:`\Delta q` lies in the span of the rigid fields at :math:`z` and the
+  numerator vanishes as well; for a nearly rigid one the directionality error left is the
+  numerator, which is then of the order :math:`|w|\,|\Delta q|^2` times the second
+  derivatives of :math:`f`.
 """
 
 from __future__ import annotations

@@ -291,7 +291,8 @@ class SimulationSpec:
         hht_alpha: HHT-alpha parameter in [-1/3, 0] (used by ``integrator = "hht"``).
         segmentation_times: Times at which the 3D mortar segmentation (the clip polygons of
             every contact pair) is written as ``segmentation_t<time>.vtu``: at the first
-            accepted step that reaches each time (at most 100 times).
+            accepted step that reaches each time (at most 100 times; none is written where no
+            pair overlaps or after ``end_time``).
         description: Free text (a top-level ``description`` in TOML lands here).
     """
 
@@ -875,7 +876,7 @@ class ContactSpec:
         method: Contact discretisation.
         impact: Energy-consistent or plain treatment of the contact constraint in time.
         search_margin: Broad-phase search margin as a multiple of the largest contact facet
-            length, >= 0.
+            length (in 3D the square root of the largest face area), >= 0.
     """
 
     nonmortar: str

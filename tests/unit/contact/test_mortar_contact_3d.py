@@ -1,0 +1,145 @@
+"""The 3D mortar contact block on two small boxes, and the segmentation output.
+
+Tolerances: block directionality 1e-12 relative, net force and torque 1e-12 relative, the
+Jacobian against central differences of Phi 1e-7 relative, restricted rows equal to the full
+evaluation to 1e-15.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from types import SimpleNamespace
+
+import meshio
+import numpy as np
+import pytest
+
+from emcontact.assembly.internal_force import ForceMode
+from emcontact.contact.mortar_contact_3d import MortarContact3D
+from emcontact.contact.projected_gradient import net_force_and_torque_3d
+from emcontact.mesh import generate
+from emcontact.output import RunOutput
+
+
+def _two_boxes(shift: float = 0.02, turn: float = 0.0) -> tuple[MortarContact3D, np.ndarray]:
+    """A 3x3x1 box under a 2x2x1 box, non-matching, the upper one shifted, turned by ``turn``
+    about the vertical through its centre and slightly penetrating; returns the block
+    (nonmortar: the upper box's bottom) and q."""
+    low = generate.box((0.0, 0.0, 0.0), (1.0, 1.0, 0.5), (3, 3, 1))
+    up = generate.box((0.1, 0.05, 0.5 - shift), (1.0, 1.0, 0.5), (2, 2, 1))
+    c, s_ = np.cos(turn), np.sin(turn)
+    ctr = up.nodes.mean(axis=0)
+    rot = np.array([[c, -s_, 0.0], [s_, c, 0.0], [0.0, 0.0, 1.0]])
+    up_nodes = (up.nodes - ctr) @ rot.T + ctr
+    n_low = low.nodes.shape[0]
+    X = np.concatenate([low.nodes, up_nodes])
+    s = np.asarray(up.facet_sets["zmin"]) + n_low
+    m = np.asarray(low.facet_sets["zmax"])
+    block = MortarContact3D("up -> low", s, m, X.size, margin=0.5, length_scale=1.0)
+    return block, X.ravel().copy()
+
+
+def test_values_jacobian_and_restricted_rows() -> None:
+    block, q = _two_boxes()
+    rng = np.random.default_rng(3)
+    q = q + 1e-3 * rng.standard_normal(q.size)
+    block.begin_step(q, q)
+    phi = block.values(q)
+    assert block.evaluable(q).all() and np.all(phi < 0.0)  # penetrating all over
+    G = block.jacobian(q).toarray()
+    h = 1e-6
+    cols = np.unique(block._dofs)  # the dofs the pairs touch
+    err = 0.0
+    for j in cols:
+        e = np.zeros(q.size)
+        e[j] = h
+        fd = (block.values(q + e) - block.values(q - e)) / (2 * h)
+        err = max(err, float(np.abs(fd - G[:, j]).max()))
+    print(f"\n3D mortar block Jacobian vs FD: {err / np.abs(G).max():.2e} (tol 1e-7)")
+    assert err <= 1e-7 * np.abs(G).max()
+    rows = np.zeros(block.n_rows, dtype=bool)
+    rows[[0, 4]] = True
+    Gr = block.jacobian(q, rows=rows).toarray()
+    assert np.abs(Gr[rows] - G[rows]).max() <= 1e-15 * np.abs(G).max()
+    q1 = q + 1e-3 * rng.standard_normal(q.size)
+    F = block.force_matrix(q, q1, ForceMode.DISCRETE_GRADIENT).toarray()
+    Fr = block.force_matrix(q, q1, ForceMode.DISCRETE_GRADIENT, rows=rows).toarray()
+    assert np.abs(Fr[rows] - F[rows]).max() <= 1e-15 * np.abs(F).max()
+
+
+@pytest.mark.parametrize("seed", [0, 1, 2])
+def test_block_discrete_gradient_is_directional_and_momentum_free(seed: int) -> None:
+    block, q = _two_boxes()
+    rng = np.random.default_rng(seed)
+    qn = q + 1e-2 * rng.standard_normal(q.size)
+    q1 = qn + 2e-2 * rng.standard_normal(q.size)
+    block.begin_step(qn, q1)
+    F = block.force_matrix(qn, q1, ForceMode.DISCRETE_GRADIENT).toarray()
+    dphi = block.values(q1) - block.values(qn)
+    scale = np.abs(F).max() * np.abs(q1 - qn).max()
+    dir_err = float(np.abs(F @ (q1 - qn) - dphi).max() / scale)
+    z = 0.5 * (qn + q1)
+    zs = z.reshape(-1, 3)
+    worst = 0.0
+    for row in F:
+        f, t = net_force_and_torque_3d(zs, row)
+        worst = max(worst, float(np.abs(f).max()), float(np.abs(t).max()) / np.abs(zs).max())
+    print(
+        f"\nblock DG: directionality {dir_err:.2e}, net force/torque {worst / np.abs(F).max():.2e}"
+    )
+    assert dir_err <= 1e-12
+    assert worst <= 1e-12 * np.abs(F).max()
+
+
+def _model_with(block: MortarContact3D, n_dofs: int) -> SimpleNamespace:
+    return SimpleNamespace(contacts=(SimpleNamespace(constraint=block),), n_dofs=n_dofs)
+
+
+def test_segmentation_vtu_has_the_polygons(tmp_path: Path) -> None:
+    block, q = _two_boxes()
+    block.begin_step(q, q)
+    pts, polys, faces = block.segmentation(q)
+    area = 0.0
+    for poly in polys:
+        p = pts[poly]
+        area += 0.5 * np.linalg.norm(np.cross(p[1:-1] - p[0], p[2:] - p[0]), axis=1).sum()
+    # the upper box's bottom (1 x 1, shifted by (0.1, 0.05)) overlaps the lower top by 0.9 x 0.95
+    assert area == pytest.approx(0.9 * 0.95, rel=1e-12)
+    assert faces.shape == (len(polys), 2)
+    out = RunOutput(tmp_path)
+    state = SimpleNamespace(q=q, t=2.0)
+    path = out.write_segmentation(_model_with(block, q.size), state, 2.0)  # type: ignore[arg-type]
+    assert path is not None and path.name == "segmentation_t2.vtu"
+    mesh = meshio.read(path)
+    assert sum(len(c.data) for c in mesh.cells) == len(polys)
+    assert np.all(np.concatenate(mesh.cell_data["time"]) == 2.0)
+
+
+def test_segmentation_vtu_with_mixed_polygons(tmp_path: Path) -> None:
+    block, q = _two_boxes(turn=0.35)
+    block.begin_step(q, q)
+    _, polys, _ = block.segmentation(q)
+    out = RunOutput(tmp_path)
+    state = SimpleNamespace(q=q, t=1.25)
+    path = out.write_segmentation(_model_with(block, q.size), state, 1.25)  # type: ignore[arg-type]
+    assert path is not None
+    mesh = meshio.read(path)
+    sizes = {c.data.shape[1] for c in mesh.cells}
+    assert len(sizes) >= 2  # several vertex counts in one file
+    area = 0.0
+    for cell in mesh.cells:
+        for poly in cell.data:
+            p = mesh.points[poly]
+            area += 0.5 * np.linalg.norm(np.cross(p[1:-1] - p[0], p[2:] - p[0]), axis=1).sum()
+    # the polygon areas add up to the overlap weight sum_A D_A of the block
+    assert area == pytest.approx(block.weights(q).sum(), rel=1e-12)
+    assert sum(len(c.data) for c in mesh.cells) == len(polys)
+
+
+def test_segmentation_without_overlap_writes_nothing(tmp_path: Path) -> None:
+    block, q = _two_boxes(shift=-2.0)  # the upper box 2 above: no pair overlaps in range
+    block.begin_step(q, q)
+    out = RunOutput(tmp_path)
+    state = SimpleNamespace(q=q, t=0.0)
+    assert out.write_segmentation(_model_with(block, q.size), state, 0.0) is None  # type: ignore[arg-type]
+    assert not list(tmp_path.glob("segmentation_*.vtu"))
