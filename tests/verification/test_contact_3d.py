@@ -183,3 +183,50 @@ def test_coarse_tori_impact_conserves_momenta_and_energy() -> None:
     assert dE <= 1e-8
     assert dL <= 1e-10 and dJ <= 1e-10
     assert min_gap >= -1e-8 * 24.0
+
+
+@pytest.mark.parametrize("method", ["mortar", "node_to_segment"])
+def test_block_impact_3d_conserves_everything(method: str) -> None:
+    """A spinning block thrown obliquely onto a free block, through impact and release, with
+    the energy-consistent update: energy <= 1e-8, momenta <= 1e-10, no penetration."""
+
+    def blk(name: str, origin: list[float], cells: list[int], v: list[float],
+            w: list[float]) -> dict[str, Any]:  # fmt: skip
+        return {
+            "name": name,
+            "mesh": {"generator": "box", "origin": origin, "size": [1.0, 1.0, 0.5],
+                     "cells": cells},
+            "material": {"model": "neo_hookean", "youngs_modulus": 200.0, "poisson_ratio": 0.3,
+                         "density": 1.0},
+            "initial_velocity": v,
+            "initial_angular_velocity": w,
+        }  # fmt: skip
+
+    sc = scenario_from_dict({
+        "simulation": {"time_step": 0.01, "end_time": 0.6, "output_every": 0},
+        "body": [blk("lower", [0.0, 0.0, 0.0], [3, 3, 1], [0.0, 0.0, 0.0], [0.0, 0.0, 0.0]),
+                 blk("upper", [0.15, 0.1, 0.55], [2, 2, 1], [0.3, 0.1, -0.5],
+                     [0.0, 0.0, 0.5])],
+        "contact": [{"nonmortar": "upper.zmin", "mortar": "lower.zmax", "method": method}],
+    })  # fmt: skip
+    res = simulate(sc)
+    assert res.completed, res.message
+    h = res.history
+    act = h["active_contacts"]
+    E = h["total_energy"]
+    dE = np.abs(E - E[0]).max() / E[0]
+    L = np.column_stack([h[f"linear_momentum_{a}"] for a in "xyz"])
+    J = np.column_stack([h[f"angular_momentum_{a}"] for a in "xyz"])
+    dL = np.abs(L - L[0]).max() / np.linalg.norm(L[0])
+    dJ = np.abs(J - J[0]).max() / np.linalg.norm(J[0])
+    min_gap = float(np.nanmin(h["min_gap"]))
+    print(
+        f"\n3D block impact ({method}): {int((act > 0).sum())} contact steps, energy {dE:.2e} "
+        f"(tol 1e-8), L {dL:.2e}, J {dJ:.2e} (tol 1e-10), min gap {min_gap:.2e} (tol -1e-8), "
+        f"restored {h['impact_energy_restored'].sum():.3e} of E0 = {E[0]:.4f}"
+    )
+    assert act.max() >= 4 and act[-1] == 0  # impact and release
+    assert h["impact_energy_loss"].sum() > 1e-4 * E[0]  # the plain step would lose energy
+    assert dE <= 1e-8
+    assert dL <= 1e-10 and dJ <= 1e-10
+    assert min_gap >= -1e-8
