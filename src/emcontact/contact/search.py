@@ -12,8 +12,10 @@ intervals) along every axis:
     \mathrm{lo}^m_d \le \mathrm{hi}^s_d + \mathrm{margin}, \qquad d = x, y\ (D = 2)
     \text{ or } d = x, y, z\ (D = 3).
 
-:func:`candidate_segment_pairs` sorts all boxes by their lower bound along the sweep axis, the
-axis of largest spread of the box centres (ties go to the lowest axis), and sweeps, keeping the
+:func:`candidate_segment_pairs` first keeps only the boxes that meet the box around all boxes of
+the other side (no other box can be in a pair; near contact this leaves a small fraction of two
+large surfaces), sorts them by their lower bound along the sweep axis, the
+axis of largest spread of their centres (ties go to the lowest axis), and sweeps, keeping the
 boxes still open along that axis and testing every other axis pair by pair
 (:math:`O((n_s + n_m)\log(n_s + n_m) + \text{active pairs})`);
 :func:`candidate_segment_pairs_brute_force` tests all :math:`n_s n_m` pairs along all :math:`D`
@@ -26,7 +28,7 @@ from __future__ import annotations
 import numba
 import numpy as np
 
-from emcontact._typing import FloatArray, IntArray
+from emcontact._typing import BoolArray, FloatArray, IntArray
 
 
 @numba.njit(cache=True)
@@ -226,8 +228,31 @@ def candidate_segment_pairs(
     )
     if bs.shape[0] == 0 or bm.shape[0] == 0:
         return np.empty((0, 2), dtype=np.int64)
-    out: IntArray = _sweep(bs, bm, _sweep_axis(bs, bm))
+    # only boxes that meet the other surface's overall box can be in a pair: sweep those
+    keep_s = np.flatnonzero(_meets(bs, _hull(bm)))
+    keep_m = np.flatnonzero(_meets(bm, _hull(bs)))
+    if keep_s.size == 0 or keep_m.size == 0:
+        return np.empty((0, 2), dtype=np.int64)
+    sub_s, sub_m = np.ascontiguousarray(bs[keep_s]), np.ascontiguousarray(bm[keep_m])
+    local = _sweep(sub_s, sub_m, _sweep_axis(sub_s, sub_m))
+    out: IntArray = np.column_stack([keep_s[local[:, 0]], keep_m[local[:, 1]]])
+    return out  # still sorted: keep_s and keep_m are increasing
+
+
+def _hull(boxes: FloatArray) -> FloatArray:
+    """The box around all boxes, *shape* ``(2 D,)``."""
+    out = np.empty(boxes.shape[1])
+    out[0::2] = boxes[:, 0::2].min(axis=0)
+    out[1::2] = boxes[:, 1::2].max(axis=0)
     return out
+
+
+def _meets(boxes: FloatArray, hull: FloatArray) -> BoolArray:
+    """Boxes that intersect ``hull`` (closed intervals on every axis)."""
+    ok: BoolArray = np.all(
+        (boxes[:, 0::2] <= hull[1::2][None, :]) & (hull[0::2][None, :] <= boxes[:, 1::2]), axis=1
+    )
+    return ok
 
 
 def candidate_segment_pairs_brute_force(
