@@ -87,6 +87,18 @@ def test_mortar_3d_passes_the_contact_patch_test(nonmortar: str, mortar: str) ->
     assert pos_err <= 1e-10
 
 
+def _errors(h: dict[str, np.ndarray]) -> tuple[float, float, float]:
+    """Largest relative changes of E, |L| and |J| over a run (3D momenta as vectors)."""
+    E = h["total_energy"]
+    L = np.column_stack([h[f"linear_momentum_{a}"] for a in "xyz"])
+    J = np.column_stack([h[f"angular_momentum_{a}"] for a in "xyz"])
+    return (
+        float(np.abs(E - E[0]).max() / E[0]),
+        float(np.abs(L - L[0]).max() / np.linalg.norm(L[0])),
+        float(np.abs(J - J[0]).max() / np.linalg.norm(J[0])),
+    )
+
+
 def _tube(path: Path, r_in: float, r_out: float, around: int, z0: float, z1: float) -> str:
     """A hollow cylinder of hex8 cells (one cell through the wall and along the axis), the
     2D ring extruded from z0 to z1; facet sets ``outer`` and ``inner``. Written to ``path``."""
@@ -137,11 +149,7 @@ def test_persistent_3d_contact_conserves_energy_and_momenta(tmp_path: Path) -> N
     h = res.history
     act = h["active_contacts"][1:]
     E = h["total_energy"]
-    dE = np.abs(E - E[0]).max() / E[0]
-    L = np.column_stack([h[f"linear_momentum_{a}"] for a in "xyz"])
-    J = np.column_stack([h[f"angular_momentum_{a}"] for a in "xyz"])
-    dL = np.abs(L - L[0]).max() / np.linalg.norm(L[0])
-    dJ = np.abs(J - J[0]).max() / np.linalg.norm(J[0])
+    dE, dL, dJ = _errors(h)
     print(
         f"\npersistent 3D contact, {act.size} steps, active nodes {act.min():.0f}..{act.max():.0f}"
         f" of 48: energy {dE:.2e} (tol 1e-10), L {dL:.2e}, J {dJ:.2e} (tol 1e-12), "
@@ -167,11 +175,7 @@ def test_coarse_tori_impact_conserves_momenta_and_energy() -> None:
     h = res.history
     act = h["active_contacts"]
     E = h["total_energy"]
-    dE = np.abs(E - E[0]).max() / E[0]
-    L = np.column_stack([h[f"linear_momentum_{a}"] for a in "xyz"])
-    J = np.column_stack([h[f"angular_momentum_{a}"] for a in "xyz"])
-    dL = np.abs(L - L[0]).max() / np.linalg.norm(L[0])
-    dJ = np.abs(J - J[0]).max() / np.linalg.norm(J[0])
+    dE, dL, dJ = _errors(h)
     min_gap = float(np.nanmin(h["min_gap"]))
     print(
         f"\ncoarse tori to t = 1.6: {int((act > 0).sum())} contact steps (max {act.max():.0f} "
@@ -214,11 +218,7 @@ def test_block_impact_3d_conserves_everything(method: str) -> None:
     h = res.history
     act = h["active_contacts"]
     E = h["total_energy"]
-    dE = np.abs(E - E[0]).max() / E[0]
-    L = np.column_stack([h[f"linear_momentum_{a}"] for a in "xyz"])
-    J = np.column_stack([h[f"angular_momentum_{a}"] for a in "xyz"])
-    dL = np.abs(L - L[0]).max() / np.linalg.norm(L[0])
-    dJ = np.abs(J - J[0]).max() / np.linalg.norm(J[0])
+    dE, dL, dJ = _errors(h)
     min_gap = float(np.nanmin(h["min_gap"]))
     print(
         f"\n3D block impact ({method}): {int((act > 0).sum())} contact steps, energy {dE:.2e} "

@@ -29,11 +29,10 @@ from emcontact.contact.mortar_gap_2d import mortar_weighted_gap_2d, mortar_weigh
 from emcontact.contact.mortar_segments_2d import mortar_integrals_2d
 from emcontact.contact.pair_assembly import rows_sum, square_matrix
 from emcontact.contact.pairs import gather_pair_coordinates, mortar_pair_nodes
-from emcontact.contact.rows import SurfaceRows
+from emcontact.contact.rows import WeightedGapRows
 from emcontact.contact.search import candidate_segment_pairs
 
-SLIVER = 1e-6
-"""Rows whose overlap weight D_A is below this fraction of int N_A are not evaluated."""
+SLIVER = WeightedGapRows.SLIVER
 
 
 def fd_pair_tangent(
@@ -67,7 +66,7 @@ def fd_pair_tangent(
     return out
 
 
-class MortarContact2D(SurfaceRows):
+class MortarContact2D(WeightedGapRows):
     """Weighted-gap mortar constraints between two 2D surfaces.
 
     Args:
@@ -201,25 +200,6 @@ class MortarContact2D(SurfaceRows):
             w = rows_sum(n_ab.sum(axis=2), self._pair_rows, self.n_rows)
         self._weights_cache = (q, w)
         return w
-
-    def evaluable(self, q: FloatArray) -> BoolArray:
-        """Rows whose overlap is more than a sliver: D_A > 1e-6 of the row's own length.
-
-        A sliver row would carry a near-zero Jacobian row (a near-singular Newton matrix).
-        """
-        return self.weights(q) > SLIVER * self._tributary
-
-    def tolerance(self, q: FloatArray, relative: float) -> FloatArray:
-        """Tolerance relative * L * D_A: a gap of relative * L, weighted like Phi_A."""
-        return relative * self._L * self.weights(q)
-
-    def gaps(self, q: FloatArray) -> FloatArray:
-        """Averaged gap Phi_A / D_A (NaN where D_A = 0)."""
-        d = self.weights(q)
-        out = np.full(self.n_rows, np.nan)
-        ok = d > 0.0
-        out[ok] = self.values(q)[ok] / d[ok]
-        return out
 
     def pressures(self, q: FloatArray, lam: FloatArray) -> FloatArray:
         """Nodal pressure lambda_A / thickness (standard multipliers interpolate pressure)."""

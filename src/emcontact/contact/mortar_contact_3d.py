@@ -38,12 +38,11 @@ from emcontact.contact.mortar_segments_3d import STATUS_NONCONVEX
 from emcontact.contact.pair_assembly import rows_matrix, rows_sum, square_matrix
 from emcontact.contact.pairs import gather_pair_coordinates
 from emcontact.contact.projected_gradient import projected_discrete_gradient
-from emcontact.contact.rows import SurfaceRows
+from emcontact.contact.rows import WeightedGapRows
 from emcontact.contact.search import candidate_segment_pairs
 from emcontact.solvers.newton import StepFailedError
 
-SLIVER = 1e-6
-"""Rows whose overlap weight D_A is below this fraction of int N_A are not evaluated."""
+SLIVER = WeightedGapRows.SLIVER
 
 
 def face_areas(x: FloatArray, faces: IntArray) -> FloatArray:
@@ -57,7 +56,7 @@ def face_areas(x: FloatArray, faces: IntArray) -> FloatArray:
     return out
 
 
-class MortarContact3D(SurfaceRows):
+class MortarContact3D(WeightedGapRows):
     """Weighted-gap mortar constraints between two surfaces of hex8 bodies.
 
     Args:
@@ -88,14 +87,6 @@ class MortarContact3D(SurfaceRows):
         self._L = float(length_scale)
         self._tributary = np.zeros(self.n_rows)
         self._set_pairs(np.empty((0, 2), dtype=np.int64))
-
-    costly_second_derivatives = True
-    """The pair second derivatives (about 5 ms per pair) cost more than the Newton iterations
-    they save in dynamic steps, where the mass term c_M M is part of the Newton matrix: the
-    stepper leaves them out of every step with a mass term (energy-momentum, midpoint, Newmark,
-    HHT) and keeps them for quasi-static steps. Measured on the coarse tori to t = 1.6: 14 %
-    more Newton iterations, 21 % less time (benchmarks/README.md); the full model has about
-    16 times more pairs per contact area. The converged step is the same either way."""
 
     # -- step definition --------------------------------------------------------------------
     def _set_pairs(self, pairs: IntArray) -> None:
@@ -268,22 +259,6 @@ class MortarContact3D(SurfaceRows):
             w = rows_sum(d.sum(axis=2), self._pair_rows, self.n_rows)
         self._weights_cache = (q, w)
         return w
-
-    def evaluable(self, q: FloatArray) -> BoolArray:
-        """Rows whose overlap is more than a sliver: D_A > 1e-6 of the row's own area."""
-        return self.weights(q) > SLIVER * self._tributary
-
-    def tolerance(self, q: FloatArray, relative: float) -> FloatArray:
-        """Tolerance relative * L * D_A: a gap of relative * L, weighted like Phi_A."""
-        return relative * self._L * self.weights(q)
-
-    def gaps(self, q: FloatArray) -> FloatArray:
-        """Averaged gap Phi_A / D_A (NaN where D_A = 0)."""
-        d = self.weights(q)
-        out = np.full(self.n_rows, np.nan)
-        ok = d > 0.0
-        out[ok] = self.values(q)[ok] / d[ok]
-        return out
 
     def pressures(self, q: FloatArray, lam: FloatArray) -> FloatArray:
         """Nodal pressure lambda_A (standard multipliers interpolate the pressure)."""

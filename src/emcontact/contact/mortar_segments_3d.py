@@ -98,6 +98,28 @@ def _shape(xi, eta, out):  # type: ignore[no-untyped-def]
         out[i] = 0.25 * (1.0 + _XI[i] * xi) * (1.0 + _ETA[i] * eta)
 
 
+@numba.njit(cache=True, inline="always")
+def _bilinear_residual(pts, p0, p1, xi, eta):  # type: ignore[no-untyped-def]
+    """Residual sum_i N_i pts[i] - p and its Jacobian d/d(xi, eta) at (xi, eta)."""
+    r0 = -p0
+    r1 = -p1
+    a00 = 0.0 * p0
+    a01 = 0.0 * p0
+    a10 = 0.0 * p0
+    a11 = 0.0 * p0
+    for i in range(4):
+        n = 0.25 * (1.0 + _XI[i] * xi) * (1.0 + _ETA[i] * eta)
+        dxi = 0.25 * _XI[i] * (1.0 + _ETA[i] * eta)
+        deta = 0.25 * _ETA[i] * (1.0 + _XI[i] * xi)
+        r0 += n * pts[i, 0]
+        r1 += n * pts[i, 1]
+        a00 += dxi * pts[i, 0]
+        a01 += deta * pts[i, 0]
+        a10 += dxi * pts[i, 1]
+        a11 += deta * pts[i, 1]
+    return r0, r1, a00, a01, a10, a11
+
+
 @numba.njit(cache=True)
 def _inverse_bilinear(pts, p0, p1, out):  # type: ignore[no-untyped-def]
     """Solve sum_i N_i(xi, eta) pts[i] = (p0, p1) by Newton from the centre; True on success."""
@@ -105,22 +127,7 @@ def _inverse_bilinear(pts, p0, p1, out):  # type: ignore[no-untyped-def]
     eta = 0.0 * p0
     extra = 0
     for _ in range(40):
-        r0 = -p0
-        r1 = -p1
-        a00 = 0.0 * p0
-        a01 = 0.0 * p0
-        a10 = 0.0 * p0
-        a11 = 0.0 * p0
-        for i in range(4):
-            n = 0.25 * (1.0 + _XI[i] * xi) * (1.0 + _ETA[i] * eta)
-            dxi = 0.25 * _XI[i] * (1.0 + _ETA[i] * eta)
-            deta = 0.25 * _ETA[i] * (1.0 + _XI[i] * xi)
-            r0 += n * pts[i, 0]
-            r1 += n * pts[i, 1]
-            a00 += dxi * pts[i, 0]
-            a01 += deta * pts[i, 0]
-            a10 += dxi * pts[i, 1]
-            a11 += deta * pts[i, 1]
+        r0, r1, a00, a01, a10, a11 = _bilinear_residual(pts, p0, p1, xi, eta)
         det = a00 * a11 - a01 * a10
         if det.real == 0.0:
             return False
@@ -146,22 +153,7 @@ def _newton_step_bilinear(pts, p0, p1, xi0, eta0, out):  # type: ignore[no-untyp
     """
     xi = xi0 + 0.0 * p0
     eta = eta0 + 0.0 * p0
-    r0 = -p0
-    r1 = -p1
-    a00 = 0.0 * p0
-    a01 = 0.0 * p0
-    a10 = 0.0 * p0
-    a11 = 0.0 * p0
-    for i in range(4):
-        n = 0.25 * (1.0 + _XI[i] * xi) * (1.0 + _ETA[i] * eta)
-        dxi = 0.25 * _XI[i] * (1.0 + _ETA[i] * eta)
-        deta = 0.25 * _ETA[i] * (1.0 + _XI[i] * xi)
-        r0 += n * pts[i, 0]
-        r1 += n * pts[i, 1]
-        a00 += dxi * pts[i, 0]
-        a01 += deta * pts[i, 0]
-        a10 += dxi * pts[i, 1]
-        a11 += deta * pts[i, 1]
+    r0, r1, a00, a01, a10, a11 = _bilinear_residual(pts, p0, p1, xi, eta)
     det = a00 * a11 - a01 * a10
     out[0] = xi - (a11 * r0 - a01 * r1) / det
     out[1] = eta - (a00 * r1 - a10 * r0) / det

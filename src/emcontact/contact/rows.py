@@ -8,7 +8,7 @@ from __future__ import annotations
 import numpy as np
 import scipy.sparse as sp
 
-from emcontact._typing import FloatArray, IntArray
+from emcontact._typing import BoolArray, FloatArray, IntArray
 from emcontact.contact.pair_assembly import pair_dofs, rows_matrix
 from emcontact.contact.pairs import gather_pair_coordinates
 
@@ -82,4 +82,45 @@ class SurfaceRows:
         return sp.csr_matrix((self.n_rows, self._n_dofs))
 
 
-__all__ = ["SurfaceRows"]
+class WeightedGapRows(SurfaceRows):
+    """Rows whose constraint is a weighted gap Phi_A = int N_A g (the mortar blocks).
+
+    Subclasses provide :meth:`weights` (D_A = sum_B D_AB, the overlap weight of each row) and
+    :meth:`values`, and set ``_tributary`` (int N_A over the row's own facets) and ``_L``.
+    """
+
+    SLIVER = 1e-6
+    """Rows whose overlap weight D_A is below this fraction of int N_A are not evaluated."""
+
+    _tributary: FloatArray
+    _L: float
+
+    def weights(self, q: FloatArray) -> FloatArray:
+        """D_A per row. *Shape:* ``(n_rows,)``."""
+        raise NotImplementedError
+
+    def values(self, q: FloatArray, t: float = 0.0) -> FloatArray:
+        """Phi_A per row. *Shape:* ``(n_rows,)``."""
+        raise NotImplementedError
+
+    def evaluable(self, q: FloatArray) -> BoolArray:
+        """Rows whose overlap is more than a sliver: D_A > SLIVER int N_A.
+
+        A sliver row would carry a near-zero Jacobian row (a near-singular Newton matrix).
+        """
+        return self.weights(q) > self.SLIVER * self._tributary
+
+    def tolerance(self, q: FloatArray, relative: float) -> FloatArray:
+        """Tolerance relative * L * D_A: a gap of relative * L, weighted like Phi_A."""
+        return relative * self._L * self.weights(q)
+
+    def gaps(self, q: FloatArray) -> FloatArray:
+        """Averaged gap Phi_A / D_A (NaN where D_A = 0)."""
+        d = self.weights(q)
+        out = np.full(self.n_rows, np.nan)
+        ok = d > 0.0
+        out[ok] = self.values(q)[ok] / d[ok]
+        return out
+
+
+__all__ = ["SurfaceRows", "WeightedGapRows"]

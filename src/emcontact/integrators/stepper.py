@@ -152,17 +152,13 @@ class Stepper:
         active: BoolArray,
         t1: float,
         want_tangent: bool = True,
-        inertial: bool = False,
     ) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray, list[_RowBlock], list[sp.spmatrix]]:
         """Constraint forces, residuals, matrices and tangents of one Newton iterate.
 
         Returns F^T lambda of the bilateral and of the contact rows, Phi of the enforced rows and
         their tolerances (increment_tolerance * L for nodal rows, the block's own tolerance for
         contact rows, whose Phi is a weighted gap), their F and G (as :class:`_RowBlock`,
-        enforced rows marked) and the force tangents. With ``inertial`` (a step with a mass
-        term) the force tangents of blocks whose ``costly_second_derivatives`` is set are left
-        out of the Newton matrix: there the mass term dominates it, and the second derivatives
-        cost more than the Newton iterations they save (benchmarks/README.md).
+        enforced rows marked) and the force tangents.
         """
         mode = self.scheme.force_mode
         f_b = np.zeros(self.model.n_dofs)
@@ -193,8 +189,6 @@ class Stepper:
             tols.append(c.tolerance(q1, rel)[act])  # rows in their own units (e.g. gap x length)
             if want_tangent:
                 blocks.append(_RowBlock(F, c.jacobian(q1, rows=need), act))
-                if inertial and getattr(c, "costly_second_derivatives", False):
-                    continue
                 T = c.force_tangent(q_n, q1, lk, mode)
                 if T is not None:
                     Ts.append(T)
@@ -304,7 +298,7 @@ class Stepper:
                 raise StepFailedError(f"inverted element in body {bad.body!r}, cell {bad.cell}")
             inertia = co.c_mass * (self.model.mass @ (d - co.d_hat)) if co.c_mass else 0.0
             f_b, f_k, phi, phi_tol, blocks, Ts = self._constraint_terms(
-                state.q, q1, lam, lam_c, active, t1, want_tangent, bool(co.c_mass)
+                state.q, q1, lam, lam_c, active, t1, want_tangent
             )
             R = inertia + co.w_new * (f_int - f_ext - f_b - f_k)
             if r_old is not None:
