@@ -86,13 +86,17 @@ class MortarContact3D(WeightedGapRows):
         self._margin = float(margin)
         self._L = float(length_scale)
         self._tributary = np.zeros(self.n_rows)
+        # second derivatives (4, 24, 24) per (nonmortar face, mortar face) key, kept for one
+        # step (a redefinition of the step's pairs keeps them: same q_n)
+        self._hessians: dict[int, FloatArray] = {}
+        self._hessian_qn: FloatArray | None = None
         self._set_pairs(np.empty((0, 2), dtype=np.int64))
 
     # -- step definition --------------------------------------------------------------------
     def _set_pairs(self, pairs: IntArray) -> None:
         self._weights_cache: tuple[FloatArray, FloatArray] | None = None
-        self._hessians: dict[int, FloatArray] = {}  # per pair: (4, 24, 24), for this step
         self._pairs = pairs
+        self._pair_keys = pairs[:, 0] * self._m.shape[0] + pairs[:, 1]
         nodes = np.concatenate([self._s[pairs[:, 0]], self._m[pairs[:, 1]]], axis=1)
         self._set_pair_nodes(np.ascontiguousarray(nodes), self._row_of[nodes[:, :4]])
 
@@ -106,6 +110,9 @@ class MortarContact3D(WeightedGapRows):
 
     def begin_step(self, q_n: FloatArray, q_guess: FloatArray) -> None:
         """Candidate pairs from the boxes of both configurations, inflated by the margin."""
+        if q_n is not self._hessian_qn:  # a new step (not a redefinition of this one)
+            self._hessians = {}
+            self._hessian_qn = q_n
         self._set_pairs(self._candidates(q_n, q_guess, self._margin))
         quarter = 0.25 * face_areas(q_n.reshape(-1, 3), self._s)
         self._tributary = rows_sum(
@@ -224,7 +231,8 @@ class MortarContact3D(WeightedGapRows):
             return None
         lp = lam[self._pair_rows]
         loaded = np.flatnonzero(np.any(lp != 0.0, axis=1))
-        new = np.array([p for p in loaded if int(p) not in self._hessians], dtype=np.int64)
+        keys = self._pair_keys
+        new = np.array([p for p in loaded if int(keys[p]) not in self._hessians], dtype=np.int64)
         if new.size:
             nodes = self._nodes[new]
             x_n, x_1 = q_n.reshape(-1, 3), q_1.reshape(-1, 3)
@@ -235,9 +243,9 @@ class MortarContact3D(WeightedGapRows):
             except SegmentationError as exc:
                 raise self._guard(exc, new) from exc
             for k, p in enumerate(new):
-                self._hessians[int(p)] = h[k]
+                self._hessians[int(keys[p])] = h[k]
         factor = 1.0 if mode is ForceMode.ENDPOINT else 0.5
-        hs = np.stack([self._hessians[int(p)] for p in loaded])
+        hs = np.stack([self._hessians[int(keys[p])] for p in loaded])
         k = factor * np.einsum("pa,paij->pij", lp[loaded], hs)
         return square_matrix(k, self._dofs[loaded], self._n_dofs)
 
