@@ -30,7 +30,6 @@ from emcontact.contact.mortar_segments_2d import mortar_integrals_2d
 from emcontact.contact.pair_assembly import rows_sum, square_matrix
 from emcontact.contact.pairs import gather_pair_coordinates, mortar_pair_nodes
 from emcontact.contact.rows import WeightedGapRows
-from emcontact.contact.search import candidate_segment_pairs
 
 SLIVER = WeightedGapRows.SLIVER
 
@@ -108,14 +107,6 @@ class MortarContact2D(WeightedGapRows):
         nodes = mortar_pair_nodes(self._s, self._m, pairs)
         self._set_pair_nodes(nodes, self._row_of[nodes[:, :2]])
 
-    def _candidates(self, q_a: FloatArray, q_b: FloatArray | None, margin: float) -> IntArray:
-        xa = q_a.reshape(-1, 2)
-        xb = None if q_b is None else q_b.reshape(-1, 2)
-        return candidate_segment_pairs(
-            xa[self._s], xa[self._m], margin,
-            None if xb is None else xb[self._s], None if xb is None else xb[self._m],
-        )  # fmt: skip
-
     def begin_step(self, q_n: FloatArray, q_guess: FloatArray) -> None:
         """Candidate pairs from the boxes of both configurations, inflated by the margin."""
         self._set_pairs(self._candidates(q_n, q_guess, self._margin))
@@ -124,15 +115,6 @@ class MortarContact2D(WeightedGapRows):
         self._tributary = rows_sum(
             np.repeat(half[:, None], 2, axis=1), self._row_of[self._s], self.n_rows
         )
-
-    def covers(self, q_1: FloatArray) -> bool:
-        """True if every pair whose boxes touch at q_1 is among the step's candidates."""
-        now = self._candidates(q_1, None, 0.0)
-        if now.shape[0] == 0:
-            return True
-        key = self._pairs[:, 0] * self._m.shape[0] + self._pairs[:, 1]
-        key_now = now[:, 0] * self._m.shape[0] + now[:, 1]
-        return bool(np.all(np.isin(key_now, key)))
 
     # -- Constraint protocol ----------------------------------------------------------------
     def values(self, q: FloatArray, t: float = 0.0) -> FloatArray:

@@ -39,7 +39,6 @@ from emcontact.contact.pair_assembly import rows_matrix, rows_sum, square_matrix
 from emcontact.contact.pairs import gather_pair_coordinates
 from emcontact.contact.projected_gradient import projected_discrete_gradient
 from emcontact.contact.rows import WeightedGapRows
-from emcontact.contact.search import candidate_segment_pairs
 from emcontact.solvers.newton import StepFailedError
 
 SLIVER = WeightedGapRows.SLIVER
@@ -100,14 +99,6 @@ class MortarContact3D(WeightedGapRows):
         nodes = np.concatenate([self._s[pairs[:, 0]], self._m[pairs[:, 1]]], axis=1)
         self._set_pair_nodes(np.ascontiguousarray(nodes), self._row_of[nodes[:, :4]])
 
-    def _candidates(self, q_a: FloatArray, q_b: FloatArray | None, margin: float) -> IntArray:
-        xa = q_a.reshape(-1, 3)
-        xb = None if q_b is None else q_b.reshape(-1, 3)
-        return candidate_segment_pairs(
-            xa[self._s], xa[self._m], margin,
-            None if xb is None else xb[self._s], None if xb is None else xb[self._m],
-        )  # fmt: skip
-
     def begin_step(self, q_n: FloatArray, q_guess: FloatArray) -> None:
         """Candidate pairs from the boxes of both configurations, inflated by the margin."""
         if q_n is not self._hessian_qn:  # a new step (not a redefinition of this one)
@@ -118,15 +109,6 @@ class MortarContact3D(WeightedGapRows):
         self._tributary = rows_sum(
             np.repeat(quarter[:, None], 4, axis=1), self._row_of[self._s], self.n_rows
         )
-
-    def covers(self, q_1: FloatArray) -> bool:
-        """True if every pair whose boxes touch at q_1 is among the step's candidates."""
-        now = self._candidates(q_1, None, 0.0)
-        if now.shape[0] == 0:
-            return True
-        key = self._pairs[:, 0] * self._m.shape[0] + self._pairs[:, 1]
-        key_now = now[:, 0] * self._m.shape[0] + now[:, 1]
-        return bool(np.all(np.isin(key_now, key)))
 
     def _guard(self, exc: SegmentationError, pairs: IntArray | None = None) -> StepFailedError:
         """The step failure for a pair that could not be segmented.

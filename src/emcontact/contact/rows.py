@@ -11,6 +11,7 @@ import scipy.sparse as sp
 from emcontact._typing import BoolArray, FloatArray, IntArray
 from emcontact.contact.pair_assembly import pair_dofs, rows_matrix
 from emcontact.contact.pairs import gather_pair_coordinates
+from emcontact.contact.search import candidate_segment_pairs
 
 
 class SurfaceRows:
@@ -94,6 +95,27 @@ class WeightedGapRows(SurfaceRows):
 
     _tributary: FloatArray
     _L: float
+    _s: IntArray  # nonmortar facets
+    _m: IntArray  # mortar facets
+    _pairs: IntArray  # the step's (nonmortar facet, mortar facet) pairs
+
+    def _candidates(self, q_a: FloatArray, q_b: FloatArray | None, margin: float) -> IntArray:
+        """Broad-phase pairs of the facet boxes over one or two configurations."""
+        xa = q_a.reshape(-1, self._dim)
+        xb = None if q_b is None else q_b.reshape(-1, self._dim)
+        return candidate_segment_pairs(
+            xa[self._s], xa[self._m], margin,
+            None if xb is None else xb[self._s], None if xb is None else xb[self._m],
+        )  # fmt: skip
+
+    def covers(self, q_1: FloatArray) -> bool:
+        """True if every pair whose boxes touch at q_1 is among the step's candidates."""
+        now = self._candidates(q_1, None, 0.0)
+        if now.shape[0] == 0:
+            return True
+        key = self._pairs[:, 0] * self._m.shape[0] + self._pairs[:, 1]
+        key_now = now[:, 0] * self._m.shape[0] + now[:, 1]
+        return bool(np.all(np.isin(key_now, key)))
 
     def weights(self, q: FloatArray) -> FloatArray:
         """D_A per row. *Shape:* ``(n_rows,)``."""
