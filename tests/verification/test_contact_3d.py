@@ -34,12 +34,14 @@ HALF = 0.5
 PUSH = 1e-3
 
 
+PATCH_MATERIAL = {"model": "saint_venant_kirchhoff", "youngs_modulus": E_PATCH,
+                  "poisson_ratio": 0.0, "density": 1.0}  # fmt: skip
+
+
 def _block(name: str, origin: list[float], size: list[float], cells: list[int],
-           **extra: Any) -> dict[str, Any]:  # fmt: skip
-    mat = {"model": "saint_venant_kirchhoff", "youngs_modulus": E_PATCH, "poisson_ratio": 0.0,
-           "density": 1.0}  # fmt: skip
+           material: dict[str, Any] = PATCH_MATERIAL, **extra: Any) -> dict[str, Any]:  # fmt: skip
     mesh = {"generator": "box", "origin": origin, "size": size, "cells": cells}
-    return {"name": name, "mesh": mesh, "material": mat, **extra}
+    return {"name": name, "mesh": mesh, "material": dict(material), **extra}
 
 
 def _patch(nonmortar: str, mortar: str) -> tuple[Model, Results]:
@@ -193,18 +195,12 @@ def test_coarse_tori_impact_conserves_momenta_and_energy() -> None:
 def test_block_impact_3d_conserves_everything(method: str) -> None:
     """A spinning block thrown obliquely onto a free block, through impact and release, with
     the energy-consistent update: energy <= 1e-8, momenta <= 1e-10, no penetration."""
+    nh = {"model": "neo_hookean", "youngs_modulus": 200.0, "poisson_ratio": 0.3, "density": 1.0}
 
     def blk(name: str, origin: list[float], cells: list[int], v: list[float],
             w: list[float]) -> dict[str, Any]:  # fmt: skip
-        return {
-            "name": name,
-            "mesh": {"generator": "box", "origin": origin, "size": [1.0, 1.0, 0.5],
-                     "cells": cells},
-            "material": {"model": "neo_hookean", "youngs_modulus": 200.0, "poisson_ratio": 0.3,
-                         "density": 1.0},
-            "initial_velocity": v,
-            "initial_angular_velocity": w,
-        }  # fmt: skip
+        return _block(name, origin, [1.0, 1.0, 0.5], cells, nh, initial_velocity=v,
+                      initial_angular_velocity=w)  # fmt: skip
 
     sc = scenario_from_dict({
         "simulation": {"time_step": 0.01, "end_time": 0.6, "output_every": 0},

@@ -37,7 +37,7 @@ from emcontact.contact.mortar_gap_3d import (
 from emcontact.contact.mortar_segments_3d import STATUS_NONCONVEX
 from emcontact.contact.pair_assembly import rows_matrix, rows_sum, square_matrix
 from emcontact.contact.pairs import gather_pair_coordinates
-from emcontact.contact.projected_gradient import projected_discrete_gradient
+from emcontact.contact.projected_gradient import force_rows
 from emcontact.contact.rows import WeightedGapRows
 from emcontact.solvers.newton import StepFailedError
 
@@ -152,6 +152,12 @@ class MortarContact3D(WeightedGapRows):
             return None
         return np.flatnonzero(np.any(rows[self._pair_rows], axis=1))
 
+    def _local_of(self, q: FloatArray, pairs: IntArray | None) -> FloatArray:
+        """Coordinates of the pairs ``pairs`` (None: all). *Shape:* ``(n, 24)``."""
+        if pairs is None:
+            return self._local(q)
+        return gather_pair_coordinates(q.reshape(-1, 3), self._nodes[pairs])
+
     def _matrix(self, g: FloatArray, pairs: IntArray | None) -> sp.spmatrix:
         if pairs is None:
             return self._rows_matrix(g)
@@ -168,8 +174,7 @@ class MortarContact3D(WeightedGapRows):
         if not self.has_pairs:
             return self._empty()
         sub = self._subset(rows)
-        local = self._local(q) if sub is None else self._local(q)[sub]
-        return self._matrix(self._pair_gradients(local, sub), sub)
+        return self._matrix(self._pair_gradients(self._local_of(q, sub), sub), sub)
 
     def force_matrix(
         self, q_n: FloatArray, q_1: FloatArray, mode: ForceMode, *, rows: BoolArray | None = None
@@ -181,18 +186,10 @@ class MortarContact3D(WeightedGapRows):
         if not self.has_pairs:
             return self._empty()
         sub = self._subset(rows)
-        ln, l1 = self._local(q_n), self._local(q_1)
-        if sub is not None:
-            ln, l1 = ln[sub], l1[sub]
-        if mode is ForceMode.DISCRETE_GRADIENT:
-            grad = self._pair_gradients(0.5 * (ln + l1), sub)
-            g = projected_discrete_gradient(
-                self._pair_values(ln, sub), self._pair_values(l1, sub), grad, ln, l1, 3
-            )
-        elif mode is ForceMode.MIDPOINT:
-            g = self._pair_gradients(0.5 * (ln + l1), sub)
-        else:
-            g = self._pair_gradients(l1, sub)
+        g = force_rows(
+            mode, self._local_of(q_n, sub), self._local_of(q_1, sub),
+            lambda x: self._pair_values(x, sub), lambda x: self._pair_gradients(x, sub), 3,
+        )  # fmt: skip
         return self._matrix(g, sub)
 
     def force_tangent(

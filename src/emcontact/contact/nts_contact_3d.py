@@ -44,7 +44,7 @@ from emcontact.contact.nts_3d import (
 )
 from emcontact.contact.pair_assembly import rows_sum, square_matrix
 from emcontact.contact.pairs import gather_pair_coordinates
-from emcontact.contact.projected_gradient import projected_discrete_gradient
+from emcontact.contact.projected_gradient import force_rows
 from emcontact.contact.rows import SurfaceRows
 from emcontact.contact.search import candidate_segment_pairs
 from emcontact.solvers.newton import StepFailedError
@@ -256,16 +256,11 @@ class NodeToSegmentContact3D(SurfaceRows):
         """Discrete gradient (energy-momentum), G(q_{n+1/2}) (midpoint) or G(q_{n+1})."""
         if not self.has_pairs:
             return self._empty()
-        ln, l1 = self._local(q_n), self._local(q_1)
-        if mode is ForceMode.DISCRETE_GRADIENT:
-            grad = self._pair_gradients(0.5 * (ln + l1))[:, None, :]
-            fn = self._pair_values(ln)[:, None]
-            f1 = self._pair_values(l1)[:, None]
-            g = projected_discrete_gradient(fn, f1, grad, ln, l1, 3)
-        elif mode is ForceMode.MIDPOINT:
-            g = self._pair_gradients(0.5 * (ln + l1))[:, None, :]
-        else:
-            g = self._pair_gradients(l1)[:, None, :]
+        g = force_rows(
+            mode, self._local(q_n), self._local(q_1),
+            lambda x: self._pair_values(x)[:, None], lambda x: self._pair_gradients(x)[:, None, :],
+            3,
+        )  # fmt: skip
         return self._rows_matrix(g)
 
     def force_tangent(

@@ -30,10 +30,13 @@ where :math:`P_z` is the Euclidean orthogonal projector that removes the rigid f
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import numba
 import numpy as np
 
 from emcontact._typing import FloatArray
+from emcontact.assembly.internal_force import ForceMode
 
 RIGID_RTOL = 1e-14
 """Threshold on :math:`|P_z\\Delta q|^2/|\\Delta q|^2` below which the correction is dropped."""
@@ -146,6 +149,38 @@ def projected_discrete_gradient(
     return out
 
 
+def force_rows(
+    mode: ForceMode,
+    q_n: FloatArray,
+    q_1: FloatArray,
+    values: Callable[[FloatArray], FloatArray],
+    gradients: Callable[[FloatArray], FloatArray],
+    dim: int,
+) -> FloatArray:
+    """Per-pair force directions of a contact block in one of the three force modes.
+
+    The projected discrete gradient (energy-momentum), the gradient at the midpoint, or the
+    gradient at q_{n+1}.
+
+    Args:
+        mode: Force mode of the scheme.
+        q_n: Pair coordinates at t_n. *Shape:* ``(n_pairs, c)``.
+        q_1: Pair coordinates at t_{n+1}. *Shape:* ``(n_pairs, c)``.
+        values: Pair coordinates -> the pairs' ``r`` function values, *shape* ``(n_pairs, r)``.
+        gradients: Pair coordinates -> their exact gradients, *shape* ``(n_pairs, r, c)``.
+        dim: 2 or 3.
+
+    Returns:
+        *Shape:* ``(n_pairs, r, c)``.
+    """
+    if mode is ForceMode.DISCRETE_GRADIENT:
+        grad = gradients(0.5 * (q_n + q_1))
+        return projected_discrete_gradient(values(q_n), values(q_1), grad, q_n, q_1, dim)
+    if mode is ForceMode.MIDPOINT:
+        return gradients(0.5 * (q_n + q_1))
+    return gradients(q_1)
+
+
 def net_force_and_torque_3d(z: FloatArray, forces: FloatArray) -> tuple[FloatArray, FloatArray]:
     r"""Net force :math:`\sum_a f_a` and torque :math:`\sum_a z_a\times f_a` of nodal forces.
 
@@ -163,4 +198,4 @@ def net_force_and_torque_3d(z: FloatArray, forces: FloatArray) -> tuple[FloatArr
     return ff.sum(axis=0), np.cross(zz, ff).sum(axis=0)
 
 
-__all__ = ["RIGID_RTOL", "net_force_and_torque_3d", "projected_discrete_gradient"]
+__all__ = ["RIGID_RTOL", "force_rows", "net_force_and_torque_3d", "projected_discrete_gradient"]
