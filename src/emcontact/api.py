@@ -5,17 +5,34 @@ from __future__ import annotations
 from collections.abc import Callable
 from pathlib import Path
 
+from emcontact.io.checkpoint import CheckpointError, file_sha256, read_checkpoint
 from emcontact.output import RunOutput
 from emcontact.scenario.build import build
-from emcontact.scenario.load import dump_scenario
+from emcontact.scenario.load import dump_scenario, load_scenario
 from emcontact.scenario.schema import Scenario
 from emcontact.simulation import Progress, Results, run
+
+SCENARIO_FILE = "scenario.toml"
+"""Name of the resolved scenario a run writes into its output folder (resume reads it)."""
+
+
+def _output(scenario: Scenario, out: Path) -> RunOutput:
+    sol = scenario.solver
+    note = (
+        f"Newton tolerances: residual {sol.residual_tolerance:.0e}, "
+        f"increment {sol.increment_tolerance:.0e}"
+    )
+    title = f"{scenario.name or 'scenario'} ({scenario.simulation.integrator.value})"
+    return RunOutput(out, title=title, tolerance_note=note)
 
 
 def simulate(
     scenario: Scenario,
     out: str | Path | None = None,
     progress: Callable[[Progress], None] | None = None,
+    *,
+    checkpoint_every: int = 0,
+    catch_interrupt: bool = False,
 ) -> Results:
     """Build and run a scenario.
 
@@ -24,24 +41,61 @@ def simulate(
         out: Output folder (history.csv, VTU/PVD, plots, resolved scenario.toml); None keeps
             everything in memory.
         progress: Optional callback after every accepted step.
+        checkpoint_every: Write a checkpoint into ``out/checkpoint`` every this many steps
+            (0: none; needs ``out``). :func:`resume` continues from the last one.
+        catch_interrupt: Stop cleanly after the current step on Ctrl-C / SIGTERM (outputs
+            flushed, a checkpoint written when ``out`` is given).
 
     Returns:
         The run's :class:`~emcontact.simulation.Results` (history as arrays).
     """
     problem = build(scenario)
     output = None
+    digest = ""
     if out is not None:
         out = Path(out)
         out.mkdir(parents=True, exist_ok=True)
-        dump_scenario(scenario, out / "scenario.toml")
-        sol = scenario.solver
-        note = (
-            f"Newton tolerances: residual {sol.residual_tolerance:.0e}, "
-            f"increment {sol.increment_tolerance:.0e}"
-        )
-        title = f"{scenario.name or 'scenario'} ({scenario.simulation.integrator.value})"
-        output = RunOutput(out, title=title, tolerance_note=note)
-    return run(problem.model, problem.scheme, problem.settings, output, progress)
+        dump_scenario(scenario, out / SCENARIO_FILE)
+        digest = file_sha256(out / SCENARIO_FILE)
+        output = _output(scenario, out)
+    elif checkpoint_every:
+        raise ValueError("checkpoint_every needs an output folder")
+    return run(
+        problem.model, problem.scheme, problem.settings, output, progress,
+        checkpoint_every=checkpoint_every, scenario_sha256=digest,
+        catch_interrupt=catch_interrupt,
+    )  # fmt: skip
 
 
-__all__ = ["simulate"]
+def resume(
+    run_dir: str | Path,
+    progress: Callable[[Progress], None] | None = None,
+    *,
+    catch_interrupt: bool = False,
+) -> Results:
+    """Continue a run from the last checkpoint in its output folder.
+
+    The scenario is the folder's ``scenario.toml`` (it must be unchanged since the checkpoint);
+    the run goes on with the same checkpoint cadence. The history rows after the checkpoint
+    are those of an uninterrupted run, bit for bit.
+
+    Raises:
+        CheckpointError: No checkpoint, a damaged one, or a changed ``scenario.toml``.
+    """
+    run_dir = Path(run_dir)
+    ck = read_checkpoint(run_dir)
+    scenario_path = run_dir / SCENARIO_FILE
+    if not scenario_path.is_file():
+        raise CheckpointError(f"{scenario_path} is missing")
+    if file_sha256(scenario_path) != ck.scenario_sha256:
+        raise CheckpointError(f"{scenario_path} has changed since the checkpoint was written")
+    scenario = load_scenario(scenario_path)
+    problem = build(scenario)
+    return run(
+        problem.model, problem.scheme, problem.settings, _output(scenario, run_dir), progress,
+        checkpoint_every=ck.checkpoint_every, resume_from=ck,
+        scenario_sha256=ck.scenario_sha256, catch_interrupt=catch_interrupt,
+    )  # fmt: skip
+
+
+__all__ = ["SCENARIO_FILE", "resume", "simulate"]

@@ -39,11 +39,16 @@ class ConvergenceError(EmcontactError):
     """Newton iteration (or active-set loop) did not converge."""
 
 
+class CheckpointError(EmcontactError):
+    """A checkpoint is missing, damaged, or does not belong to the run being resumed."""
+
+
 class SolverError(EmcontactError):
     """The linear solver failed (singular matrix, missing backend)."""
 
 
 __all__ = [
+    "CheckpointError",
     "ConvergenceError",
     "EmcontactError",
     "InvertedElementError",

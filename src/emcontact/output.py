@@ -12,7 +12,8 @@ from emcontact._typing import FloatArray
 from emcontact.assembly.stress import cell_cauchy_stress
 from emcontact.assembly.system import InternalForceAssembler
 from emcontact.integrators.base import State
-from emcontact.io.history import HistoryWriter, history_columns
+from emcontact.io.checkpoint import Checkpoint, CheckpointError, OutputMemory
+from emcontact.io.history import HistoryWriter, history_columns, read_history
 from emcontact.io.vtk import VtkSeriesWriter, von_mises
 from emcontact.mesh.topology import boundary_facets
 from emcontact.model import Model
@@ -88,6 +89,39 @@ class RunOutput:
         self._vtk = VtkSeriesWriter(self.directory, "fields")
         self.write_fields(model, state)
         self._last_field_step = 0
+
+    def resume(self, model: Model, ck: Checkpoint) -> list[dict[str, float]]:
+        """Continue the outputs of the run that wrote ``ck`` into this folder.
+
+        ``history.csv`` keeps its first ``ck.history_rows`` rows byte for byte (later rows, of
+        steps after the checkpoint, are removed and will be written again), the field series
+        continues after the files listed in the checkpoint. Returns the kept history rows.
+
+        Raises:
+            CheckpointError: The history or the field files do not match the checkpoint.
+        """
+        if ck.output is None:
+            raise CheckpointError("the checkpoint was written without outputs")
+        path = self.directory / "history.csv"
+        extra = tuple(CONTACT_COLUMNS) if model.contacts else ()
+        columns = history_columns(model.dim, extra)
+        try:
+            kept = read_history(path)
+            self._history = HistoryWriter(path, columns, keep_rows=ck.history_rows)
+            self._vtk = VtkSeriesWriter(self.directory, "fields")
+            self._vtk.restore(ck.output.field_entries)
+        except (OSError, ValueError) as exc:
+            raise CheckpointError(f"cannot resume the outputs in {self.directory}: {exc}") from None
+        if list(kept) != list(columns) or kept["step"].shape[0] < ck.history_rows:
+            raise CheckpointError(f"{path} does not match the checkpoint")
+        self._last_field_step = ck.output.last_field_step
+        self._frames = [(t, np.asarray(x)) for t, x in ck.output.frames]
+        return [{name: float(kept[name][i]) for name in columns} for i in range(ck.history_rows)]
+
+    def memory(self) -> OutputMemory:
+        """What a checkpoint needs to continue these outputs."""
+        assert self._vtk is not None
+        return OutputMemory(self._last_field_step, self._vtk.file_entries, tuple(self._frames))
 
     def step(
         self,
@@ -188,6 +222,7 @@ class RunOutput:
         history: dict[str, FloatArray],
         completed: bool,
         message: str,
+        interrupted: bool = False,
     ) -> None:
         """Close the history, write the last fields (if not yet written), plots and status."""
         if self._history is not None:
@@ -208,7 +243,12 @@ class RunOutput:
             plot_snapshots(frames, outlines, self.directory / "snapshots.png", self.title)
         if model.contacts:
             plot_contact_history(history, self.directory / "contact.png", self.title)
-        status = "completed\n" if completed else f"failed: {message}\n"
+        if completed:
+            status = "completed\n"
+        elif interrupted:
+            status = f"stopped: {message}; continue with emcontact resume\n"
+        else:
+            status = f"failed: {message}\n"
         (self.directory / "status.txt").write_text(status, encoding="utf-8")
 
 

@@ -7,6 +7,9 @@ An unconverged or non-finite step is never accepted.
 
 from __future__ import annotations
 
+import contextlib
+import signal
+import threading
 import time as _time
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass, field
@@ -22,7 +25,9 @@ from emcontact.assembly.system import InternalForceAssembler
 from emcontact.diagnostics.conserved import Conserved, momenta
 from emcontact.errors import ConvergenceError, EmcontactError
 from emcontact.integrators.base import Scheme, State
+from emcontact.integrators.step_control import AdaptiveStepping, StepControl
 from emcontact.integrators.stepper import Stepper
+from emcontact.io.checkpoint import Checkpoint, CheckpointError, RunPosition, write_checkpoint
 from emcontact.model import Model
 from emcontact.output import RunOutput
 from emcontact.solvers.linear import make_linear_solver
@@ -43,6 +48,8 @@ class RunSettings:
         max_active_set_iterations: Newton solves allowed to settle the active set per step.
         segmentation_times: Times at which the 3D mortar segmentation is written (at the first
             accepted step that reaches each).
+        adaptive: Adaptive step control (None: fixed steps of ``time_step``, a failed step
+            halved at most ``newton.max_step_cuts`` times).
     """
 
     time_step: float
@@ -53,6 +60,7 @@ class RunSettings:
     contact_tolerance: float = 1e-10
     max_active_set_iterations: int = 25
     segmentation_times: tuple[float, ...] = ()
+    adaptive: AdaptiveStepping | None = None
 
 
 @dataclass(frozen=True)
@@ -77,6 +85,7 @@ class Results:
         completed: Whether end_time was reached.
         message: Why the run stopped early (empty when completed).
         output_dir: Where the files went (None without outputs).
+        interrupted: Whether a signal (Ctrl-C, SIGTERM) stopped the run.
     """
 
     history: dict[str, FloatArray]
@@ -84,6 +93,7 @@ class Results:
     completed: bool
     message: str
     output_dir: Path | None
+    interrupted: bool = False
 
 
 def conserved_quantities(
@@ -181,27 +191,69 @@ def _advance(
     yield new, rep, dt, level
 
 
+@contextlib.contextmanager
+def _stop_requests(enabled: bool) -> Iterator[Callable[[], bool]]:
+    """While active, SIGINT (Ctrl-C) and SIGTERM ask the loop to stop after the current step.
+
+    A second signal raises KeyboardInterrupt at once. Handlers are installed only in the main
+    thread and only when ``enabled``; otherwise nothing is ever requested.
+    """
+    if not enabled or threading.current_thread() is not threading.main_thread():
+        yield lambda: False
+        return
+    hit = [False]
+
+    def handler(signum: int, frame: object) -> None:
+        if hit[0]:
+            raise KeyboardInterrupt
+        hit[0] = True
+
+    old = {sig: signal.signal(sig, handler) for sig in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        yield lambda: hit[0]
+    finally:
+        for sig, h in old.items():
+            signal.signal(sig, h)
+
+
 def run(
     model: Model,
     scheme: Scheme,
     settings: RunSettings,
     output: RunOutput | None = None,
     progress: Callable[[Progress], None] | None = None,
+    *,
+    checkpoint_every: int = 0,
+    resume_from: Checkpoint | None = None,
+    scenario_sha256: str = "",
+    catch_interrupt: bool = False,
 ) -> Results:
-    """Integrate ``model`` from t = 0 to ``settings.end_time``.
+    """Integrate ``model`` from t = 0 (or from a checkpoint) to ``settings.end_time``.
 
     Args:
         model: The assembled model.
         scheme: Time-integration scheme.
-        settings: Step size, end time, output cadence, Newton options, linear solver.
+        settings: Step size (and adaptive control), end time, output cadence, Newton options,
+            linear solver.
         output: Where to write history, fields and plots (None: in memory only).
         progress: Called after every accepted step.
+        checkpoint_every: Write a checkpoint (``output.directory/checkpoint``) every this many
+            steps (nominal steps with fixed stepping, accepted steps with adaptive stepping);
+            0: only when the run is stopped by a signal. Needs ``output``.
+        resume_from: Continue from this checkpoint instead of starting at t = 0; ``output``
+            must be the folder it belongs to. The rows after the checkpoint come out as in an
+            uninterrupted run, bit for bit.
+        scenario_sha256: Digest of the run's ``scenario.toml``, stored in checkpoints.
+        catch_interrupt: Let SIGINT / SIGTERM stop the run cleanly after the current step
+            (outputs flushed, a checkpoint written); a second signal interrupts at once.
 
     Returns:
-        The :class:`Results`. A failure mid-run (Newton exhausted its step cuts) ends the run
-        with ``completed = False`` and the reason in ``message``; everything up to the last
-        accepted step is kept (and written).
+        The :class:`Results`. A failure mid-run (a step that fails down to the smallest step)
+        ends the run with ``completed = False`` and the reason in ``message``; everything up to
+        the last accepted step is kept (and written).
     """
+    if (checkpoint_every or resume_from is not None) and output is None:
+        raise ValueError("checkpoints need an output folder")
     # Newton checks its own residual, so the solver's residual check is not repeated here
     solver = make_linear_solver(
         settings.linear_solver,
@@ -214,61 +266,155 @@ def run(
         max_active_set_iterations=settings.max_active_set_iterations,
     )  # fmt: skip
     asm = stepper.assembler
-    state = initial_state(model, scheme, stepper)
-    c0 = conserved_quantities(model, asm, state)
-    work = 0.0
-    gap0 = float("nan")
-    if model.contacts:
-        for blk in model.contacts:
-            blk.constraint.begin_step(state.q, state.q)
-        g = stepper.contact_gaps(state.q)
-        gap0 = float(np.nanmin(g)) if np.any(np.isfinite(g)) else float("nan")
-    rows = [_row(model, state, c0, 0.0, 0.0, None, 0, gap0)]
-    if output is not None:
-        output.start(model, asm, state, rows[0])
-    e0 = abs(c0.total_energy) or 1.0
-    dt = settings.time_step
-    pending = sorted(settings.segmentation_times) if output is not None else []
+    dt, end, rule = settings.time_step, settings.end_time, settings.adaptive
+    if resume_from is None:
+        state = initial_state(model, scheme, stepper)
+        c0 = conserved_quantities(model, asm, state)
+        gap0 = float("nan")
+        if model.contacts:
+            for blk in model.contacts:
+                blk.constraint.begin_step(state.q, state.q)
+            g = stepper.contact_gaps(state.q)
+            gap0 = float(np.nanmin(g)) if np.any(np.isfinite(g)) else float("nan")
+        rows = [_row(model, state, c0, 0.0, 0.0, None, 0, gap0)]
+        if output is not None:
+            output.start(model, asm, state, rows[0])
+        position = RunPosition(
+            0,
+            0.0,
+            StepControl(dt) if rule is not None else None,
+            tuple(sorted(settings.segmentation_times)) if output is not None else (),
+        )
+    else:
+        assert output is not None
+        state, position = resume_from.state, resume_from.position
+        _check_resumable(model, resume_from, rule)
+        for blk, memory in zip(model.contacts, resume_from.contact_memory, strict=True):
+            blk.constraint.restore_step_memory(memory)
+        rows = output.resume(model, resume_from)
+    k, work, control = position.nominal_steps, position.work, position.control
+    pending = list(position.pending_segmentation)
+    e_start = float(rows[0]["total_energy"])
+    e0 = abs(e_start) or 1.0
 
     def segmentation_due(s: State) -> None:
         while pending and output is not None and s.t >= pending[0] - 1e-9 * dt:
             output.write_segmentation(model, s, pending.pop(0))
 
-    segmentation_due(state)
-    end = settings.end_time
+    def accept(new: State, rep: StepReport, h: float, cuts: int, nominal: int) -> None:
+        nonlocal state, work
+        state = new
+        work += rep.work
+        c = conserved_quantities(model, asm, state)
+        row = _row(model, state, c, h, work, rep, cuts)
+        rows.append(row)
+        if output is not None:
+            output.step(model, asm, state, row, nominal, settings.output_every)
+            segmentation_due(state)
+        if progress is not None:
+            drift = (c.total_energy - work - e_start) / e0
+            progress(
+                Progress(state.step, state.t, end, rep.iterations, drift,
+                         _time.perf_counter() - t_start)
+            )  # fmt: skip
+
+    def save_checkpoint() -> None:
+        assert output is not None
+        write_checkpoint(
+            output.directory,
+            Checkpoint(
+                state,
+                RunPosition(k, work, control, tuple(pending)),
+                tuple(blk.constraint.step_memory() for blk in model.contacts),
+                output.memory(),
+                len(rows),
+                scenario_sha256,
+                checkpoint_every,
+            ),
+        )
+
+    if resume_from is None:
+        segmentation_due(state)
     n_steps = int(np.ceil(end / dt - 1e-9)) if end > 0 else 0
     t_start = _time.perf_counter()
     message = ""
     completed = True
-    try:
-        for k in range(n_steps):
-            t_target = min((k + 1) * dt, end)
-            pieces = _advance(stepper, state, t_target - state.t, settings.newton.max_step_cuts)
-            for new, rep, h, cuts in pieces:
-                state = new
-                work += rep.work
-                c = conserved_quantities(model, asm, state)
-                row = _row(model, state, c, h, work, rep, cuts)
-                rows.append(row)
-                if output is not None:
-                    # fields only at the nominal step times (after the last piece of a cut step)
-                    at_target = abs(state.t - t_target) <= 1e-9 * dt
-                    nominal = k + 1 if at_target else -1
-                    output.step(model, asm, state, row, nominal, settings.output_every)
-                    segmentation_due(state)
-                if progress is not None:
-                    drift = (c.total_energy - work - c0.total_energy) / e0
-                    progress(
-                        Progress(state.step, state.t, end, rep.iterations, drift,
-                                 _time.perf_counter() - t_start)
-                    )  # fmt: skip
-    except (ConvergenceError, EmcontactError) as exc:
-        completed = False
-        message = str(exc)
-    history = {k: np.array([r[k] for r in rows], dtype=np.float64) for k in rows[0]}
+    interrupted = False
+    with _stop_requests(catch_interrupt) as stop_requested:
+        try:
+            while True:
+                if rule is None:  # fixed steps, cut steps land back on the nominal times
+                    if k >= n_steps:
+                        break
+                    t_target = min((k + 1) * dt, end)
+                    pieces = _advance(
+                        stepper, state, t_target - state.t, settings.newton.max_step_cuts
+                    )
+                    for new, rep, h, cuts in pieces:
+                        at_target = abs(new.t - t_target) <= 1e-9 * dt
+                        accept(new, rep, h, cuts, k + 1 if at_target else -1)
+                else:
+                    assert control is not None
+                    if end - state.t <= 1e-12 * max(abs(end), rule.min_step):
+                        break
+                    h = control.next_step(state.t, end, rule)
+                    try:
+                        new, rep = stepper.step(state, h)
+                    except StepFailedError as exc:
+                        smaller = control.failed(h, rule)
+                        if smaller is None:
+                            raise ConvergenceError(
+                                f"step from t = {state.t:.6g} failed with dt = {h:.3e}; half of "
+                                f"it is below min_time_step = {rule.min_step:.3e}: {exc.reason}"
+                            ) from exc
+                        control = smaller
+                        continue
+                    accept(new, rep, h, control.cuts, k + 1)
+                    control = control.accepted(rule)
+                k += 1
+                if checkpoint_every and k % checkpoint_every == 0:
+                    save_checkpoint()
+                if stop_requested():
+                    completed, interrupted = False, True
+                    message = f"interrupted at t = {state.t:.6g} (step {state.step})"
+                    if output is not None:
+                        save_checkpoint()
+                    break
+        except (ConvergenceError, EmcontactError) as exc:
+            completed = False
+            message = str(exc)
+    history = {name: np.array([r[name] for r in rows], dtype=np.float64) for name in rows[0]}
     if output is not None:
-        output.finish(model, asm, state, history, completed, message)
-    return Results(history, state, completed, message, output.directory if output else None)
+        output.finish(model, asm, state, history, completed, message, interrupted)
+    return Results(
+        history, state, completed, message, output.directory if output else None, interrupted
+    )
+
+
+def _check_resumable(model: Model, ck: Checkpoint, rule: AdaptiveStepping | None) -> None:
+    """The checkpoint's arrays fit the model rebuilt from the run's scenario."""
+    s = ck.state
+    n, m, n_c = model.n_dofs, model.n_constraint_rows, model.n_contact_rows
+    sizes = {
+        "q": (s.q, n),
+        "v": (s.v, n),
+        "lam": (s.lam, m),
+        "a": (s.a, n),
+        "contact_lam": (s.contact_lam, n_c),
+        "contact_active": (s.contact_active, n_c),
+    }
+    for name, (value, size) in sizes.items():
+        if value is not None and value.shape != (size,):
+            raise CheckpointError(
+                f"checkpoint array {name} has shape {value.shape}, the model needs ({size},)"
+            )
+    if len(ck.contact_memory) != len(model.contacts):
+        raise CheckpointError(
+            f"checkpoint has {len(ck.contact_memory)} contact blocks, the model "
+            f"{len(model.contacts)}"
+        )
+    if (ck.position.control is None) != (rule is None):
+        raise CheckpointError("checkpoint and scenario disagree on adaptive stepping")
 
 
 __all__ = ["Progress", "Results", "RunSettings", "conserved_quantities", "initial_state", "run"]

@@ -8,8 +8,10 @@ t_n and at t_{n+1}: that is what makes its discrete gradient directional.
 
 from __future__ import annotations
 
+from collections.abc import Mapping
 from typing import Protocol
 
+import numpy as np
 import scipy.sparse as sp
 
 from emcontact._typing import BoolArray, FloatArray, IntArray
@@ -39,6 +41,14 @@ class UnilateralConstraint(Constraint, Protocol):
 
     def begin_step(self, q_n: FloatArray, q_guess: FloatArray) -> None:
         """Fix the constraint function for the step t_n -> t_{n+1}."""
+        ...
+
+    def step_memory(self) -> dict[str, IntArray]:
+        """Arrays the block carries from one step to the next (saved in checkpoints)."""
+        ...
+
+    def restore_step_memory(self, memory: Mapping[str, np.ndarray]) -> None:
+        """Restore what :meth:`step_memory` returned (a resumed run continues identically)."""
         ...
 
     def covers(self, q_1: FloatArray) -> bool:

@@ -10,6 +10,8 @@ segment; at convex corners this value is not zero, which is the known energy err
 
 from __future__ import annotations
 
+from collections.abc import Mapping
+
 import numpy as np
 import scipy.sparse as sp
 
@@ -77,6 +79,15 @@ class NodeToSegmentContact2D(SurfaceRows):
         self._seg = seg
         nodes, which = nts_pair_nodes(self._rows, self._m, seg)
         self._set_pair_nodes(nodes, which[:, None])
+
+    def step_memory(self) -> dict[str, IntArray]:
+        """The master segment of every slave node (the hysteresis carries it over steps)."""
+        return {"segment": self._seg.copy()}
+
+    def restore_step_memory(self, memory: Mapping[str, np.ndarray]) -> None:
+        """Restore what :meth:`step_memory` returned."""
+        self._check_memory(memory, ("segment",))
+        self._set_selection(np.asarray(memory["segment"], dtype=np.int64))
 
     def _select(self, q: FloatArray) -> IntArray:
         x = q.reshape(-1, 2)

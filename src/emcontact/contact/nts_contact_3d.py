@@ -30,6 +30,8 @@ known energy error of NTS.
 
 from __future__ import annotations
 
+from collections.abc import Mapping
+
 import numpy as np
 import scipy.sparse as sp
 
@@ -135,6 +137,15 @@ class NodeToSegmentContact3D(SurfaceRows):
         which = np.flatnonzero(self._face >= 0).astype(np.int64)
         nodes = np.concatenate([self._rows[which, None], self._m[self._face[which]]], axis=1)
         self._set_pair_nodes(np.ascontiguousarray(nodes), which[:, None])
+
+    def step_memory(self) -> dict[str, IntArray]:
+        """The master face of every slave node (the hysteresis carries it over steps)."""
+        return {"face": self._face.copy()}
+
+    def restore_step_memory(self, memory: Mapping[str, np.ndarray]) -> None:
+        """Restore what :meth:`step_memory` returned."""
+        self._check_memory(memory, ("face",))
+        self._set_selection(np.asarray(memory["face"], dtype=np.int64))
 
     def _slave_normals(self, x: FloatArray) -> FloatArray:
         """Averaged outward normal of the slave faces around each row. *Shape:* ``(n_rows, 3)``."""

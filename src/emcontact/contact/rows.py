@@ -5,6 +5,8 @@ The rows are evaluated on per-pair local coordinates that the block fixes for ea
 
 from __future__ import annotations
 
+from collections.abc import Mapping
+
 import numpy as np
 import scipy.sparse as sp
 
@@ -40,6 +42,27 @@ class SurfaceRows:
         self._nodes = np.empty((0, 2), dtype=np.int64)
         self._pair_rows = np.empty((0, 1), dtype=np.int64)
         self._dofs = np.empty((0, 4), dtype=np.int64)
+
+    def step_memory(self) -> dict[str, IntArray]:
+        """Arrays that carry over from one step to the next (saved in checkpoints): none."""
+        return {}
+
+    def restore_step_memory(self, memory: Mapping[str, np.ndarray]) -> None:
+        """Restore what :meth:`step_memory` returned."""
+        self._check_memory(memory, ())
+
+    def _check_memory(self, memory: Mapping[str, np.ndarray], names: tuple[str, ...]) -> None:
+        if set(memory) != set(names):
+            raise ValueError(
+                f"contact {self._label!r}: step memory has {sorted(memory)}, expected "
+                f"{sorted(names)}"
+            )
+        for name in names:
+            if memory[name].shape != (self.n_rows,):
+                raise ValueError(
+                    f"contact {self._label!r}: step memory {name!r} has shape "
+                    f"{memory[name].shape}, expected ({self.n_rows},)"
+                )
 
     def _set_pair_nodes(self, nodes: IntArray, pair_rows: IntArray) -> None:
         self._nodes = nodes

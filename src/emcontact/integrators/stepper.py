@@ -78,6 +78,14 @@ def _csr_plan(size: int, rows: IntArray, cols: IntArray) -> _CsrPlan:
     return (size, rows.copy(), cols.copy(), slot.reshape(-1).astype(np.int64), indices, indptr)
 
 
+def _check_finite(state: State) -> None:
+    """Raise :class:`StepFailedError` if any array of ``state`` holds NaN or Inf."""
+    for name in ("q", "v", "lam", "a", "contact_lam"):
+        value = getattr(state, name)
+        if value is not None and not np.all(np.isfinite(value)):
+            raise StepFailedError(f"non-finite {name} in the new state")
+
+
 class Stepper:
     """Advances a :class:`State` by one step of a :class:`Scheme`."""
 
@@ -354,6 +362,8 @@ class Stepper:
                 dx = self.solver.solve(rhs)
             except SolverError as exc:
                 raise StepFailedError(str(exc)) from exc
+            if not np.all(np.isfinite(dx)):
+                raise StepFailedError("Newton diverged: non-finite increment")
             dq = dx[:n]
             d = d + dq
             if m_b:
@@ -454,6 +464,10 @@ class Stepper:
     def step(self, state: State, dt: float) -> tuple[State, StepReport]:
         """Solve one step. Raises :class:`StepFailedError` if it does not converge."""
         sch = self.scheme
+        # every step starts from a fresh analysis, so that its result depends on the state
+        # alone (PARDISO's analysis depends on the values it saw): a run resumed from a
+        # checkpoint repeats an uninterrupted one bit for bit
+        self.solver.forget_analysis()
         co = sch.coefficients(state, dt)
         m_b = self.model.n_constraint_rows
         n_c = self.model.n_contact_rows
@@ -516,6 +530,7 @@ class Stepper:
             min_gap = float(np.nanmin(gaps)) if np.any(np.isfinite(gaps)) else float("nan")
             new = dataclasses.replace(new, v=v1, contact_lam=lam_c, contact_active=active)
         new, prescribed_work = self._prescribed_velocities(new)
+        _check_finite(new)
         report = StepReport(
             newton_total, sol.residual_norm, sol.residual_reference, sol.constraint_norm,
             sol.work + prescribed_work, int(active.sum()), as_it, min_gap, loss, restored,

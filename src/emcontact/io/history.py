@@ -108,15 +108,22 @@ class HistoryWriter:
         ...     out.write({"step": 0, "time": 0.0, ...})
     """
 
-    def __init__(self, path: str | os.PathLike[str], columns: Sequence[str]) -> None:
+    def __init__(
+        self, path: str | os.PathLike[str], columns: Sequence[str], keep_rows: int | None = None
+    ) -> None:
         """Open ``path`` for writing and write the header line.
 
         Args:
             path: The CSV file; its parent directory is created when missing.
             columns: Column names in file order (see :func:`history_columns`).
+            keep_rows: Continue an existing file instead: its header must list ``columns``;
+                its first ``keep_rows`` data lines are kept byte for byte, anything after them
+                (rows of a run that went on past its checkpoint, a cut-off line) is removed,
+                and new rows are appended.
 
         Raises:
-            ValueError: No columns, or an invalid or repeated column name.
+            ValueError: No columns, or an invalid or repeated column name; with ``keep_rows``,
+                a file whose header differs or that has fewer complete rows.
         """
         cols = tuple(columns)
         if not cols:
@@ -126,8 +133,23 @@ class HistoryWriter:
         self.columns: tuple[str, ...] = cols
         self._column_set = frozenset(cols)
         self.path.parent.mkdir(parents=True, exist_ok=True)
-        self._file: TextIO | None = open(self.path, "w", encoding="utf-8", newline="\n")
-        self._emit(",".join(cols))
+        header = ",".join(cols)
+        if keep_rows is None:
+            self._file: TextIO | None = open(self.path, "w", encoding="utf-8", newline="\n")
+            self._emit(header)
+            return
+        data = self.path.read_bytes()
+        lines = data.split(b"\n")
+        if lines[0].decode("utf-8", "replace") != header:
+            raise ValueError(f"{self.path}: header differs from the run's columns")
+        complete = len(lines) - 1  # the text after the last newline is not a complete line
+        if complete < 1 + keep_rows:
+            raise ValueError(
+                f"{self.path}: has {complete - 1} complete rows, the checkpoint needs {keep_rows}"
+            )
+        offset = sum(len(line) + 1 for line in lines[: 1 + keep_rows])
+        os.truncate(self.path, offset)
+        self._file = open(self.path, "a", encoding="utf-8", newline="\n")
 
     def _emit(self, line: str) -> None:
         assert self._file is not None

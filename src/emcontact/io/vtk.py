@@ -122,6 +122,23 @@ class VtkSeriesWriter:
         self.directory.mkdir(parents=True, exist_ok=True)
         self._entries: list[tuple[float, str]] = []
 
+    def restore(self, entries: Sequence[tuple[float, str]]) -> None:
+        """Continue a series: take ``entries`` (time, file name) as written, rewrite the .pvd.
+
+        Numbering goes on after them; files numbered beyond them are overwritten as the series
+        goes on.
+        """
+        for _, name in entries:
+            if Path(name).name != name or not (self.directory / name).is_file():
+                raise ValueError(f"field file {name!r} is missing from {self.directory}")
+        self._entries = [(float(t), str(name)) for t, name in entries]
+        self._write_pvd()
+
+    @property
+    def file_entries(self) -> tuple[tuple[float, str], ...]:
+        """``(time, file name)`` of every file written so far."""
+        return tuple(self._entries)
+
     @property
     def pvd_path(self) -> Path:
         """Path of the ``.pvd`` collection file."""

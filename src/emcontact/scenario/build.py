@@ -30,6 +30,7 @@ from emcontact.integrators.base import Scheme
 from emcontact.integrators.energy_momentum import EnergyMomentum, ImplicitMidpoint
 from emcontact.integrators.newmark import NewmarkHHT
 from emcontact.integrators.static import QuasiStatic
+from emcontact.integrators.step_control import AdaptiveStepping
 from emcontact.materials.base import MODEL_NEO_HOOKE, MODEL_SVK, lame_parameters
 from emcontact.mesh import generate
 from emcontact.mesh.io import read_mesh
@@ -84,7 +85,10 @@ def build_mesh(spec: MeshSpec, key: str) -> Mesh:
                 center=spec.center, axis=spec.axis,
             )  # fmt: skip
         if isinstance(spec, FileMeshSpec):
-            return read_mesh(spec.path)
+            try:
+                return read_mesh(spec.path)
+            except MeshError as exc:  # a bad file is an input error of the path key
+                raise ScenarioError(f"{key}.path", str(exc)) from exc
     except MeshError as exc:
         raise ScenarioError(key, str(exc)) from exc
     raise ScenarioError(key, f"unsupported mesh spec {type(spec).__name__}")
@@ -294,6 +298,14 @@ def build_model(scenario: Scenario) -> Model:
 def run_settings(scenario: Scenario) -> RunSettings:
     """Step size, end time, output cadence, Newton options and solver of a scenario."""
     sim, sol = scenario.simulation, scenario.solver
+    adaptive = None
+    if sim.adaptive:
+        adaptive = AdaptiveStepping(
+            min_step=sim.min_time_step or sim.time_step / 2.0**sol.max_step_cuts,
+            max_step=sim.max_time_step or sim.time_step,
+            growth=sim.step_growth,
+            grow_after=sim.grow_after,
+        )
     return RunSettings(
         time_step=sim.time_step,
         end_time=sim.end_time,
@@ -305,6 +317,7 @@ def run_settings(scenario: Scenario) -> RunSettings:
         linear_solver=sol.linear_solver.value,
         contact_tolerance=sol.contact_tolerance,
         max_active_set_iterations=sol.max_active_set_iterations,
+        adaptive=adaptive,
     )
 
 

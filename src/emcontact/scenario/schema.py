@@ -294,6 +294,17 @@ class SimulationSpec:
             accepted step that reaches each time (at most 100 times; none is written where no
             pair overlaps or after ``end_time``).
         description: Free text (a top-level ``description`` in TOML lands here).
+        adaptive: Adaptive step size: a failed step is retried with half the step (down to
+            ``min_time_step``), and the step grows by ``step_growth`` after every
+            ``grow_after`` accepted steps in a row (up to ``max_time_step``). Without it the
+            step is ``time_step`` throughout and a failed step is halved at most
+            ``solver.max_step_cuts`` times, each half landing back on the nominal step times.
+        min_time_step: Smallest step of the adaptive control, > 0 and <= ``time_step``; 0 (the
+            default) stands for ``time_step / 2**solver.max_step_cuts``.
+        max_time_step: Largest step of the adaptive control, >= ``time_step``; 0 (the default)
+            stands for ``time_step``.
+        step_growth: Factor of each step increase, 1 < x <= 4.
+        grow_after: Accepted steps in a row before the step grows, 1..1000.
     """
 
     integrator: IntegratorKind = IntegratorKind.ENERGY_MOMENTUM
@@ -304,6 +315,11 @@ class SimulationSpec:
     hht_alpha: float = -0.1
     segmentation_times: tuple[float, ...] = ()
     description: str = ""
+    adaptive: bool = False
+    min_time_step: float = 0.0
+    max_time_step: float = 0.0
+    step_growth: float = 1.5
+    grow_after: int = 4
 
     def __post_init__(self) -> None:
         _set(self, "integrator", check_enum(IntegratorKind, self.integrator, "integrator"))
@@ -335,6 +351,27 @@ class SimulationSpec:
             ),
         )
         _set(self, "description", check_str(self.description, "description"))
+        if not isinstance(self.adaptive, bool):
+            raise bad_value("adaptive", "expected true or false", self.adaptive)
+        dt = self.time_step
+        _set(
+            self,
+            "min_time_step",
+            check_float(
+                self.min_time_step, "min_time_step", ge=0.0, le=dt,
+                range_text=f"0 <= x <= time_step = {dt:g}",
+            ),
+        )  # fmt: skip
+        mx = check_float(self.max_time_step, "max_time_step", ge=0.0)
+        if 0.0 < mx < dt:
+            raise bad_value("max_time_step", f"must be 0 or >= time_step = {dt:g}", mx)
+        _set(self, "max_time_step", mx)
+        _set(
+            self,
+            "step_growth",
+            check_float(self.step_growth, "step_growth", gt=1.0, le=4.0),
+        )
+        _set(self, "grow_after", check_int(self.grow_after, "grow_after", ge=1, le=1000))
 
 
 @dataclass(frozen=True, slots=True, kw_only=True)
@@ -391,7 +428,15 @@ class SolverSpec:
 
 @dataclass(frozen=True, slots=True, kw_only=True)
 class RingMeshSpec:
-    """A 2D annulus of quad4 cells (``generator = "ring"``); sets ``outer``, ``inner``."""
+    """A 2D annulus of quad4 cells (``generator = "ring"``); sets ``outer``, ``inner``.
+
+    Attributes:
+        center: Centre of the annulus.
+        inner_radius: Inner radius, > 0 and < ``outer_radius``.
+        outer_radius: Outer radius, > 0.
+        cells_around: Cells in the circumferential direction, >= 3.
+        cells_through: Cells through the wall (radially), >= 1.
+    """
 
     center: tuple[float, float] = (0.0, 0.0)
     inner_radius: float
@@ -436,7 +481,13 @@ class RingMeshSpec:
 
 @dataclass(frozen=True, slots=True, kw_only=True)
 class RectangleMeshSpec:
-    """A 2D axis-aligned rectangle of quad4 cells; sets ``left``, ``right``, ``bottom``, ``top``."""
+    """A 2D axis-aligned rectangle of quad4 cells; sets ``left``, ``right``, ``bottom``, ``top``.
+
+    Attributes:
+        origin: Lower-left corner ``(x0, y0)``.
+        size: Side lengths ``(lx, ly)``, each > 0.
+        cells: Cell counts ``(nx, ny)``, each >= 1.
+    """
 
     origin: tuple[float, float] = (0.0, 0.0)
     size: tuple[float, float]
@@ -471,7 +522,13 @@ class RectangleMeshSpec:
 
 @dataclass(frozen=True, slots=True, kw_only=True)
 class BoxMeshSpec:
-    """A 3D axis-aligned box of hex8 cells; sets ``xmin`` ... ``zmax``."""
+    """A 3D axis-aligned box of hex8 cells; sets ``xmin`` ... ``zmax``.
+
+    Attributes:
+        origin: Minimum corner ``(x0, y0, z0)``.
+        size: Side lengths ``(lx, ly, lz)``, each > 0.
+        cells: Cell counts ``(nx, ny, nz)``, each >= 1.
+    """
 
     origin: tuple[float, float, float] = (0.0, 0.0, 0.0)
     size: tuple[float, float, float]
@@ -638,8 +695,8 @@ class MaterialSpec:
 
     Attributes:
         model: Material law.
-        youngs_modulus: E > 0.
-        poisson_ratio: -1 < nu < 0.5.
+        youngs_modulus: Young's modulus E > 0.
+        poisson_ratio: Poisson's ratio nu, -1 < nu < 0.5.
         density: Reference mass density > 0.
     """
 

@@ -156,6 +156,10 @@ class SparseDirectSolver(Protocol):
         """
         ...
 
+    def forget_analysis(self) -> None:
+        """Make the next :meth:`factor` analyse afresh, even if the pattern is unchanged."""
+        ...
+
     def close(self) -> None:
         """Release the factorisation and any memory held by the backend."""
         ...
@@ -317,6 +321,15 @@ class _DirectSolverBase:
             self.stats.n_solve += 1
             self.stats.t_solve += time.perf_counter() - t0
         return x
+
+    def forget_analysis(self) -> None:
+        """Make the next :meth:`factor` analyse afresh, even if the pattern is unchanged.
+
+        The analysis of some backends depends on the values it saw (PARDISO's matching and
+        scaling); forgetting it at fixed points makes the results independent of what was
+        solved before those points.
+        """
+        self._pattern = None
 
     def close(self) -> None:
         """Release the analysis, the factorisation and any backend memory (idempotent)."""

@@ -130,7 +130,8 @@ def test_to_dict_writes_every_default(tmp_path: Path) -> None:
     assert set(d) == {"name", "description", "simulation", "solver", "body"}
     assert set(d["simulation"]) == {
         "integrator", "time_step", "end_time", "output_every", "mass", "hht_alpha",
-        "segmentation_times",
+        "segmentation_times", "adaptive", "min_time_step", "max_time_step", "step_growth",
+        "grow_after",
     }  # fmt: skip
     assert set(d["solver"]) == {
         "linear_solver", "residual_tolerance", "increment_tolerance", "max_iterations",

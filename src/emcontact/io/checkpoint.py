@@ -1,0 +1,264 @@
+"""Checkpoints: the complete state of a run, written atomically, in files that are not code.
+
+A checkpoint lives in ``<run folder>/checkpoint/`` as two files:
+
+* ``state_<step>.npz``: the arrays (positions, velocities, multipliers, accelerations, the
+  active set, the contact blocks' step memory, the 2D snapshot frames), read back with
+  ``allow_pickle=False``;
+* ``checkpoint.toml``: step, time, the loop position, the accumulated work, the step control,
+  the field files written so far, the number of history rows, the SHA-256 of the npz file and
+  of the run's ``scenario.toml``.
+
+Writing is write-then-rename: the npz goes to a temporary name and is renamed, then the TOML
+(the commit point) likewise; older npz files are removed afterwards. A process killed at any
+moment (SIGKILL included) leaves either the previous checkpoint or the new one, never a mix.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+import tomllib
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import tomli_w
+
+from emcontact._typing import FloatArray
+from emcontact.errors import CheckpointError
+from emcontact.integrators.base import State
+from emcontact.integrators.step_control import StepControl
+
+CHECKPOINT_FORMAT = 1
+"""Version of the checkpoint layout; a reader refuses other versions."""
+
+CHECKPOINT_DIR = "checkpoint"
+_TOML = "checkpoint.toml"
+_STATE_FIELDS = ("q", "v", "lam", "a", "r", "contact_lam", "contact_active", "v_mean")
+
+
+@dataclass(frozen=True)
+class RunPosition:
+    """Where the step loop stands after an accepted step.
+
+    Attributes:
+        nominal_steps: Nominal steps completed (fixed stepping: the loop index).
+        work: External and constraint work accumulated since t = 0.
+        control: The adaptive step control (None with fixed steps).
+        pending_segmentation: Segmentation output times not reached yet.
+    """
+
+    nominal_steps: int
+    work: float
+    control: StepControl | None
+    pending_segmentation: tuple[float, ...]
+
+
+@dataclass(frozen=True)
+class OutputMemory:
+    """What the output writer has written so far.
+
+    Attributes:
+        last_field_step: Nominal step of the last field file.
+        field_entries: ``(time, file name)`` of every field file in ``fields.pvd``.
+        frames: ``(time, positions (n_nodes, 2))`` kept for the 2D snapshot figure.
+    """
+
+    last_field_step: int
+    field_entries: tuple[tuple[float, str], ...]
+    frames: tuple[tuple[float, FloatArray], ...]
+
+
+@dataclass(frozen=True)
+class Checkpoint:
+    """A complete run state.
+
+    Attributes:
+        state: The last accepted state.
+        position: The loop position.
+        contact_memory: Per contact block, the arrays that carry over between steps.
+        output: The output writer's memory (None for a run without outputs).
+        history_rows: Rows of ``history.csv`` (initial row included) that belong to the state.
+        scenario_sha256: Digest of the run's ``scenario.toml``.
+        checkpoint_every: The run's checkpoint cadence (a resumed run keeps it).
+    """
+
+    state: State
+    position: RunPosition
+    contact_memory: tuple[dict[str, np.ndarray], ...]
+    output: OutputMemory | None
+    history_rows: int
+    scenario_sha256: str
+    checkpoint_every: int = 0
+
+
+def file_sha256(path: Path) -> str:
+    """Hex SHA-256 of a file's bytes."""
+    h = hashlib.sha256()
+    with open(path, "rb") as fh:
+        for chunk in iter(lambda: fh.read(1 << 20), b""):
+            h.update(chunk)
+    return h.hexdigest()
+
+
+def _write_atomic(path: Path, data: bytes) -> None:
+    tmp = path.with_name(f".{path.name}.{os.getpid()}.tmp")
+    try:
+        with open(tmp, "wb") as fh:
+            fh.write(data)
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.replace(tmp, path)
+    finally:
+        tmp.unlink(missing_ok=True)
+
+
+def write_checkpoint(run_dir: Path, ck: Checkpoint) -> Path:
+    """Write ``ck`` into ``run_dir/checkpoint`` atomically; returns the TOML path."""
+    folder = Path(run_dir) / CHECKPOINT_DIR
+    folder.mkdir(parents=True, exist_ok=True)
+    arrays: dict[str, np.ndarray] = {}
+    for name in _STATE_FIELDS:
+        value = getattr(ck.state, name)
+        if value is not None:
+            arrays[f"state.{name}"] = np.asarray(value)
+    for k, memory in enumerate(ck.contact_memory):
+        for name, value in memory.items():
+            arrays[f"contact{k}.{name}"] = np.asarray(value)
+    if ck.output is not None and ck.output.frames:
+        arrays["frames.t"] = np.array([t for t, _ in ck.output.frames])
+        arrays["frames.x"] = np.stack([x for _, x in ck.output.frames])
+    npz_name = f"state_{ck.state.step:08d}.npz"
+    tmp = folder / f".{npz_name}.{os.getpid()}.tmp.npz"
+    try:
+        with open(tmp, "wb") as fh:
+            np.savez(fh, **arrays)  # type: ignore[arg-type]
+            fh.flush()
+            os.fsync(fh.fileno())
+        os.replace(tmp, folder / npz_name)
+    finally:
+        tmp.unlink(missing_ok=True)
+    p = ck.position
+    meta: dict[str, Any] = {
+        "format": CHECKPOINT_FORMAT,
+        "arrays": npz_name,
+        "arrays_sha256": file_sha256(folder / npz_name),
+        "scenario_sha256": ck.scenario_sha256,
+        "step": ck.state.step,
+        "time": ck.state.t,
+        "history_rows": ck.history_rows,
+        "nominal_steps": p.nominal_steps,
+        "work": p.work,
+        "pending_segmentation": list(p.pending_segmentation),
+        "contact_blocks": len(ck.contact_memory),
+        "checkpoint_every": ck.checkpoint_every,
+    }
+    if p.control is not None:
+        meta["control"] = {
+            "step": p.control.step,
+            "successes": p.control.successes,
+            "cuts": p.control.cuts,
+        }
+    if ck.output is not None:
+        meta["output"] = {
+            "last_field_step": ck.output.last_field_step,
+            "field_times": [t for t, _ in ck.output.field_entries],
+            "field_files": [name for _, name in ck.output.field_entries],
+        }
+    toml_path = folder / _TOML
+    _write_atomic(toml_path, tomli_w.dumps(meta).encode("utf-8"))
+    for old in folder.glob("state_*.npz"):
+        if old.name != npz_name:
+            old.unlink(missing_ok=True)
+    return toml_path
+
+
+def has_checkpoint(run_dir: Path) -> bool:
+    """Whether ``run_dir`` holds a checkpoint."""
+    return (Path(run_dir) / CHECKPOINT_DIR / _TOML).is_file()
+
+
+def read_checkpoint(run_dir: Path) -> Checkpoint:
+    """Read the checkpoint of ``run_dir``.
+
+    Raises:
+        CheckpointError: No checkpoint, an unknown format, a digest mismatch, missing arrays.
+    """
+    folder = Path(run_dir) / CHECKPOINT_DIR
+    toml_path = folder / _TOML
+    if not toml_path.is_file():
+        raise CheckpointError(f"no checkpoint in {run_dir} (expected {toml_path})")
+    try:
+        meta = tomllib.loads(toml_path.read_text(encoding="utf-8"))
+    except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
+        raise CheckpointError(f"{toml_path}: not a valid checkpoint file ({exc})") from None
+    if meta.get("format") != CHECKPOINT_FORMAT:
+        raise CheckpointError(
+            f"{toml_path}: checkpoint format {meta.get('format')!r}, "
+            f"this version reads {CHECKPOINT_FORMAT}"
+        )
+    try:
+        npz_path = folder / str(meta["arrays"])
+        if Path(str(meta["arrays"])).name != str(meta["arrays"]) or not npz_path.is_file():
+            raise CheckpointError(f"{toml_path}: arrays file {meta['arrays']!r} is missing")
+        if file_sha256(npz_path) != meta["arrays_sha256"]:
+            raise CheckpointError(f"{npz_path}: contents do not match the checkpoint's digest")
+        with np.load(npz_path, allow_pickle=False) as data:
+            arrays = {name: np.array(data[name]) for name in data.files}
+        state_kw: dict[str, Any] = {name: arrays.get(f"state.{name}") for name in _STATE_FIELDS}
+        for name in ("q", "v", "lam"):
+            if state_kw[name] is None:
+                raise CheckpointError(f"{npz_path}: array state.{name} is missing")
+        state = State(step=int(meta["step"]), t=float(meta["time"]), **state_kw)
+        memory = []
+        for k in range(int(meta["contact_blocks"])):
+            prefix = f"contact{k}."
+            memory.append({n[len(prefix) :]: v for n, v in arrays.items() if n.startswith(prefix)})
+        control = None
+        if "control" in meta:
+            c = meta["control"]
+            control = StepControl(float(c["step"]), int(c["successes"]), int(c["cuts"]))
+        position = RunPosition(
+            int(meta["nominal_steps"]),
+            float(meta["work"]),
+            control,
+            tuple(float(t) for t in meta["pending_segmentation"]),
+        )
+        output = None
+        if "output" in meta:
+            o = meta["output"]
+            frames: tuple[tuple[float, FloatArray], ...] = ()
+            if "frames.t" in arrays:
+                frames = tuple(zip(arrays["frames.t"].tolist(), arrays["frames.x"], strict=True))
+            output = OutputMemory(
+                int(o["last_field_step"]),
+                tuple(zip(map(float, o["field_times"]), map(str, o["field_files"]), strict=True)),
+                frames,
+            )
+        return Checkpoint(
+            state,
+            position,
+            tuple(memory),
+            output,
+            int(meta["history_rows"]),
+            str(meta["scenario_sha256"]),
+            int(meta["checkpoint_every"]),
+        )
+    except (KeyError, TypeError, ValueError) as exc:
+        raise CheckpointError(f"{toml_path}: damaged checkpoint ({exc!r})") from None
+
+
+__all__ = [
+    "CHECKPOINT_DIR",
+    "CHECKPOINT_FORMAT",
+    "Checkpoint",
+    "CheckpointError",
+    "OutputMemory",
+    "RunPosition",
+    "file_sha256",
+    "has_checkpoint",
+    "read_checkpoint",
+    "write_checkpoint",
+]
