@@ -29,11 +29,10 @@ import numpy as np
 
 from emcontact._typing import FloatArray, IntArray
 from emcontact.errors import MeshError
+from emcontact.mesh.abaqus import has_include, prepare_abaqus
+from emcontact.mesh.file_sets import SET_PREFIX, cell_dim, named_sets
 from emcontact.mesh.mesh import CellType, Mesh
 from emcontact.mesh.topology import (
-    boundary_facets,
-    facets_in_node_set,
-    match_facets,
     orient_cells,
 )
 
@@ -42,7 +41,6 @@ logger = logging.getLogger(__name__)
 _BODY_TYPES: Mapping[str, CellType] = {"quad": CellType.QUAD4, "hexahedron": CellType.HEX8}
 _FACET_TYPE: Mapping[CellType, str] = {CellType.QUAD4: "line", CellType.HEX8: "quad"}
 _SUPPORTED = "emcontact supports quad (2D) and hexahedron (3D)"
-_SET_PREFIX = "set:"
 _GMSH_FORMATS = ("gmsh", "gmsh22")
 #: z coordinates of a quad mesh below this fraction of its in-plane extent count as zero.
 _PLANAR_RTOL = 1e-12
@@ -57,19 +55,15 @@ class MeshImportReport:
         n_unused_nodes: Nodes of the file not used by any body cell (dropped).
         dropped_z: True if a 2D mesh stored with a zero z column had it removed.
         ignored_cell_types: Lower-dimensional cell types not used for facet sets.
+        n_duplicate_cells: Body cells dropped because an earlier cell has the same nodes
+            (gmsh MSH 2.2 stores an element once per physical group it belongs to).
     """
 
     n_reoriented: int
     n_unused_nodes: int
     dropped_z: bool
     ignored_cell_types: tuple[str, ...]
-
-
-def _dim_of(block: Any) -> int:
-    dim = getattr(block, "dim", None)
-    if dim is None:
-        dim = meshio.topological_dimension.get(block.type, -1)
-    return int(dim)
+    n_duplicate_cells: int = 0
 
 
 def _read_meshio(path: Path, file_format: str | None) -> Any:
@@ -77,71 +71,31 @@ def _read_meshio(path: Path, file_format: str | None) -> Any:
         raise MeshError(f"mesh file not found: {path}")
     if not path.is_file():
         raise MeshError(f"mesh path is not a file: {path}")
+    source: Path | io.StringIO = path
+    fmt = file_format
+    if file_format == "abaqus" or (file_format is None and path.suffix.lower() == ".inp"):
+        try:
+            text = path.read_text()
+        except (OSError, UnicodeDecodeError) as exc:
+            raise MeshError(f"cannot read mesh file {path}: {type(exc).__name__}: {exc}") from exc
+        if not has_include(text):  # meshio resolves *INCLUDE against the file's folder
+            source, fmt = io.StringIO(prepare_abaqus(text, path.name)), "abaqus"
     noise = io.StringIO()  # meshio prints its own complaints; the MeshError below says it once
     try:
         with contextlib.redirect_stdout(noise), contextlib.redirect_stderr(noise):
-            return meshio.read(path, file_format=file_format)
+            return meshio.read(source, file_format=fmt)
     except SystemExit as exc:  # meshio exits when no candidate format can read the file
         fmt = f" as {file_format}" if file_format else ""
         raise MeshError(f"cannot read mesh file {path}{fmt}: not a valid mesh file") from exc
+    except KeyError as exc:
+        if fmt != "abaqus":
+            raise MeshError(f"cannot read mesh file {path}: KeyError: {exc}") from exc
+        node = exc.args[0] if exc.args else "?"
+        raise MeshError(
+            f"cannot read mesh file {path}: node {node} is used but not defined under *NODE"
+        ) from exc
     except Exception as exc:  # meshio raises many exception types on bad input
         raise MeshError(f"cannot read mesh file {path}: {type(exc).__name__}: {exc}") from exc
-
-
-def _collect_groups(
-    raw: Any, file_name: str
-) -> tuple[dict[str, list[tuple[int, IntArray]]], dict[str, IntArray]]:
-    """Named groups as (block index, cell indices) lists, and point sets."""
-    blocks = list(raw.cells)
-    groups: dict[str, list[tuple[int, IntArray]]] = {}
-
-    def add(name: str, k: int, idx: Any) -> None:
-        arr = np.asarray(idx, dtype=np.int64).reshape(-1)
-        if arr.size:
-            groups.setdefault(name, []).append((k, arr))
-
-    cell_sets = getattr(raw, "cell_sets", None) or {}
-    for name, members in cell_sets.items():
-        if str(name).startswith("gmsh:"):
-            continue
-        groups.setdefault(str(name), [])
-        for k, idx in enumerate(members):
-            if idx is not None and k < len(blocks):
-                add(str(name), k, idx)
-
-    cell_data = getattr(raw, "cell_data", None) or {}
-    field_data = getattr(raw, "field_data", None) or {}
-    physical = cell_data.get("gmsh:physical")
-    if physical is not None:
-        for name, value in field_data.items():
-            if str(name) in groups:
-                continue
-            info = np.asarray(value).reshape(-1)
-            if info.size < 2:
-                continue
-            tag, dim = int(info[0]), int(info[1])
-            groups.setdefault(str(name), [])
-            for k, (block, data) in enumerate(zip(blocks, physical, strict=False)):
-                if _dim_of(block) == dim:
-                    add(str(name), k, np.flatnonzero(np.asarray(data) == tag))
-
-    for key, data in cell_data.items():
-        if not str(key).startswith(_SET_PREFIX):
-            continue
-        name = str(key)[len(_SET_PREFIX) :]
-        if not name or name in groups:
-            continue
-        groups.setdefault(name, [])
-        for k, values in enumerate(data):
-            add(name, k, np.flatnonzero(np.asarray(values) != 0))
-
-    point_sets: dict[str, IntArray] = {}
-    for name, ids in (getattr(raw, "point_sets", None) or {}).items():
-        arr = np.asarray(ids, dtype=np.int64).reshape(-1)
-        if arr.size and (arr.min() < 0 or arr.max() >= len(raw.points)):
-            raise MeshError(f"point set {name!r} in {file_name} refers to nodes outside the mesh")
-        point_sets[str(name)] = arr
-    return groups, point_sets
 
 
 def read_mesh_with_report(
@@ -167,13 +121,13 @@ def read_mesh_with_report(
     blocks = list(raw.cells)
     if not blocks:
         raise MeshError(f"no cells in {name}: {_SUPPORTED}")
-    body_dim = max(_dim_of(b) for b in blocks)
+    body_dim = max(cell_dim(b) for b in blocks)
     if body_dim < 2:
         raise MeshError(f"no quad or hexahedron cells in {name}: {_SUPPORTED}")
     cell_type: CellType | None = None
     body_blocks: list[int] = []
     for k, block in enumerate(blocks):
-        if _dim_of(block) != body_dim or len(block.data) == 0:
+        if cell_dim(block) != body_dim or len(block.data) == 0:
             continue
         ct = _BODY_TYPES.get(block.type)
         if ct is None or ct.dim != body_dim:
@@ -214,79 +168,27 @@ def read_mesh_with_report(
         nodes = inplane
         dropped_z = True
 
-    cells, flipped = orient_cells(nodes, cells, cell_type)
+    try:
+        cells, flipped = orient_cells(nodes, cells, cell_type)
+    except MeshError as exc:
+        kind = "quad" if cell_type is CellType.QUAD4 else "hexahedron"
+        raise MeshError(
+            f"{name}: {exc} (ids count the file's {kind} cells from 0, in file order)"
+        ) from exc
     if flipped.size:
         logger.warning(
             "%s: re-oriented %d of %d negatively oriented cells", name, flipped.size, len(cells)
         )
+    _, keep = np.unique(np.sort(cells, axis=1), axis=0, return_index=True)
+    n_duplicates = int(cells.shape[0] - keep.size)
+    if n_duplicates:
+        cells = cells[np.sort(keep)]
+        logger.info("%s: dropped %d cells that repeat an earlier cell", name, n_duplicates)
     n_unused = int(points.shape[0] - used.size)
     if n_unused:
         logger.info("%s: dropped %d nodes not used by any cell", name, n_unused)
 
-    boundary = boundary_facets(cells, cell_type)
-    facet_type = _FACET_TYPE[cell_type]
-    groups, point_sets = _collect_groups(raw, name)
-    ignored: set[str] = set()
-    node_sets: dict[str, IntArray] = {}
-    facet_sets: dict[str, IntArray] = {}
-
-    def remap(ids: IntArray) -> IntArray:
-        mapped = new_id[ids.reshape(-1)]
-        return np.unique(mapped[mapped >= 0])
-
-    for gname, members in groups.items():
-        set_nodes: list[IntArray] = []
-        set_facets: list[IntArray] = []
-        only_vertices = bool(members)
-        for k, idx in members:
-            block = blocks[k]
-            conn = np.asarray(block.data, dtype=np.int64)[idx]
-            set_nodes.append(remap(conn))
-            if block.type != "vertex":
-                only_vertices = False
-            if block.type == facet_type and _dim_of(block) == body_dim - 1:
-                fac = new_id[conn]
-                if np.any(fac < 0):
-                    raise MeshError(
-                        f"facet set {gname!r} in {name}: facet with nodes "
-                        f"{tuple(int(i) for i in conn[np.any(fac < 0, axis=1)][0])} "
-                        "is not on the boundary of the mesh"
-                    )
-                hit = match_facets(boundary, fac)
-                if np.any(hit < 0):
-                    bad = conn[np.flatnonzero(hit < 0)[0]]
-                    raise MeshError(
-                        f"facet set {gname!r} in {name}: {int(np.sum(hit < 0))} facet(s) are "
-                        f"not on the boundary of the mesh, first with nodes "
-                        f"{tuple(int(i) for i in bad)}"
-                    )
-                set_facets.append(np.unique(hit))
-            elif _dim_of(block) < body_dim and block.type != "vertex":
-                ignored.add(block.type)
-        if gname in point_sets:
-            set_nodes.append(remap(point_sets[gname]))
-        ids = np.unique(np.concatenate(set_nodes)) if set_nodes else np.zeros(0, np.int64)
-        node_sets[gname] = ids
-        if set_facets:
-            facet_sets[gname] = boundary[np.unique(np.concatenate(set_facets))]
-        elif only_vertices or gname in point_sets:
-            derived = facets_in_node_set(boundary, ids)
-            if derived.shape[0]:
-                facet_sets[gname] = derived
-    for pname, pids in point_sets.items():
-        if pname in groups:
-            continue
-        ids = remap(pids)
-        node_sets[pname] = ids
-        derived = facets_in_node_set(boundary, ids)
-        if derived.shape[0]:
-            facet_sets[pname] = derived
-    if ignored:
-        logger.info(
-            "%s: cells of type %s in named groups give node sets only",
-            name,
-            ", ".join(sorted(ignored)),
-        )
+    node_sets, facet_sets, ignored = named_sets(raw, new_id, cells, cell_type, name)
 
     mesh = Mesh(
         nodes=nodes,
@@ -299,7 +201,8 @@ def read_mesh_with_report(
         n_reoriented=int(flipped.size),
         n_unused_nodes=n_unused,
         dropped_z=dropped_z,
-        ignored_cell_types=tuple(sorted(ignored)),
+        ignored_cell_types=ignored,
+        n_duplicate_cells=n_duplicates,
     )
     return mesh, report
 
@@ -395,7 +298,7 @@ def write_mesh(path: str | os.PathLike[str], mesh: Mesh, file_format: str | None
                 field_data[o] = np.array([tags[o], dims[ctype]], dtype=np.int64)
     else:
         for o_name in dict.fromkeys(o for o in owner if o):
-            cell_data[_SET_PREFIX + o_name] = [
+            cell_data[SET_PREFIX + o_name] = [
                 np.full(len(c), 1 if o == o_name else 0, dtype=np.int64)
                 for (_, c), o in zip(cells, owner, strict=True)
             ]

@@ -305,10 +305,50 @@ def check_cells(mesh: Mesh) -> None:
         )
 
 
+def repeated_node_cells(cells: ArrayLike) -> IntArray:
+    """Ids of cells that list a node more than once (collapsed cells).
+
+    Such a cell can have det J > 0 at every Gauss point (a quad collapsed to a triangle), so
+    the determinant checks alone do not find it.
+
+    Args:
+        cells: Connectivity. *Shape:* ``(n_cells, n_cell_nodes)``.
+
+    Returns:
+        *Shape:* ``(n_bad,)``, ascending.
+    """
+    arr = np.asarray(cells, dtype=np.int64)
+    if arr.ndim != 2 or arr.shape[0] == 0:
+        return np.zeros(0, dtype=np.int64)
+    srt = np.sort(arr, axis=1)
+    return np.flatnonzero(np.any(srt[:, 1:] == srt[:, :-1], axis=1)).astype(np.int64)
+
+
+def _corner_determinants(nodes: FloatArray, cells: IntArray, ct: CellType) -> FloatArray:
+    """Jacobian determinants at the reference corners, *shape* ``(n_cells, n_cell_nodes)``."""
+    from emcontact.elements.reference import (  # elements import the mesh package
+        HEX8_CORNERS,
+        QUAD4_CORNERS,
+        multilinear_shape,
+    )
+
+    corners = QUAD4_CORNERS if ct is CellType.QUAD4 else HEX8_CORNERS
+    _, grads = multilinear_shape(corners, corners)
+    jac = np.einsum("cad,qai->cqdi", nodes[cells], grads)
+    det: FloatArray = np.linalg.det(jac)
+    return det
+
+
 def orient_cells(
     nodes: ArrayLike, cells: ArrayLike, cell_type: CellType
 ) -> tuple[IntArray, IntArray]:
     """Re-order the nodes of negatively oriented cells so that every det J is positive.
+
+    det J is evaluated at the Gauss points and at the corners of each cell. A cell is
+    negatively oriented when it is negative at all of them; reversing the node order then
+    makes it positive everywhere. For a quad4 cell det J is linear in the reference
+    coordinates, so the corners decide its sign everywhere; a non-convex (arrow-head) quad
+    has a non-positive corner even where its Gauss points are fine.
 
     Args:
         nodes: Coordinates. *Shape:* ``(n_nodes, dim)``.
@@ -320,14 +360,26 @@ def orient_cells(
         of the cells that were reversed.
 
     Raises:
-        MeshError: For degenerate cells (det J changes sign or vanishes within the cell).
+        MeshError: Naming up to 10 cell ids and the count, for cells that list a node twice,
+            and for degenerate cells: det J below ``DEGENERATE_RTOL * extent**dim`` in
+            magnitude, or of both signs, at the Gauss points and corners (zero or near-zero
+            area or volume, bow-tie or twisted cells). Reversing the node order cannot repair
+            these.
     """
     ct = CellType(cell_type)
     x = np.asarray(nodes, dtype=np.float64)
     arr = _as_cells(cells, ct).copy()
     if arr.shape[0] == 0:
         return arr, np.zeros(0, dtype=np.int64)
-    det = cell_jacobian_determinants(x, arr, ct)
+    repeated = repeated_node_cells(arr)
+    if repeated.size:
+        raise MeshError(
+            f"{repeated.size} of {arr.shape[0]} cells list a node more than once (collapsed "
+            f"cells): cells {_format_ids(repeated)}"
+        )
+    det = np.concatenate(
+        [cell_jacobian_determinants(x, arr, ct), _corner_determinants(x, arr, ct)], axis=1
+    )
     tol = DEGENERATE_RTOL * _cell_scale(x, arr, ct.dim)
     positive = np.all(det > tol[:, None], axis=1)
     negative = np.all(det < -tol[:, None], axis=1)
@@ -358,4 +410,5 @@ __all__ = [
     "local_facet_nodes",
     "match_facets",
     "orient_cells",
+    "repeated_node_cells",
 ]
