@@ -291,6 +291,8 @@ def run(
         _check_resumable(model, resume_from, rule)
         for blk, memory in zip(model.contacts, resume_from.contact_memory, strict=True):
             blk.constraint.restore_step_memory(memory)
+        if resume_from.solver_analysis is not None:  # the solver state of the original run
+            solver.analyse(resume_from.solver_analysis)
         rows = output.resume(model, resume_from)
     k, work, control = position.nominal_steps, position.work, position.control
     pending = list(position.pending_segmentation)
@@ -330,6 +332,7 @@ def run(
                 len(rows),
                 scenario_sha256,
                 checkpoint_every,
+                solver.analysed_matrix,
             ),
         )
 

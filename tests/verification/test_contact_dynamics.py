@@ -181,3 +181,36 @@ def test_prescribed_motion_keeps_its_rate_and_balances_the_work() -> None:
     err = np.abs(balance - balance[0]).max() / np.abs(h["total_energy"]).max()
     print(f"\nprescribed motion: energy balance E - W {err:.2e} (tol 1e-10)")
     assert err <= 1e-10
+
+
+@pytest.mark.parametrize("method", METHODS)
+def test_impact_driven_by_a_running_prescribed_motion_balances_energy_and_work(
+    method: str,
+) -> None:
+    """A block pushed at constant rate (its left edge prescribed) hits a free block while the
+    ramp runs: the impact kick must use the kinetic-energy rate v.Mu along its direction, not
+    v.w, which differs where prescribed nodes move (the v.w version errs by 3e-4 / 7e-4)."""
+    mat = {"model": "neo_hookean", "youngs_modulus": 100.0, "poisson_ratio": 0.3, "density": 1.0}
+    sc = scenario_from_dict({
+        "simulation": {"time_step": 0.01, "end_time": 0.6, "output_every": 0},
+        "body": [{"name": "pusher", "material": mat,
+                  "mesh": {"generator": "rectangle", "size": [2.0, 1.0], "cells": [4, 2]},
+                  "prescribed": [{"node_set": "left", "displacement": [1.5, 0.0],
+                                  "ramp_time": 0.6}]},
+                 {"name": "target", "material": mat,
+                  "mesh": {"generator": "rectangle", "origin": [2.3, -0.25], "size": [2.0, 1.5],
+                           "cells": [5, 3]}}],
+        "contact": [{"nonmortar": "pusher.right", "mortar": "target.left", "method": method}],
+    })  # fmt: skip
+    res = simulate(sc)
+    assert res.completed, res.message
+    h = res.history
+    balance = h["total_energy"] - h["external_work"]
+    err = np.abs(balance - balance[0]).max() / np.abs(h["total_energy"]).max()
+    restored = h["impact_energy_restored"].sum()
+    print(f"\n{method} impact during a ramp: E - W balance {err:.2e} (tol 1e-8), restored "
+          f"{restored:.4f} of loss {h['impact_energy_loss'].sum():.4f}, "
+          f"min gap {np.nanmin(h['min_gap']):.1e}")  # fmt: skip
+    assert h["active_contacts"].max() > 0 and restored > 0.1 * h["total_energy"][-1]
+    assert err <= 1e-8
+    assert np.nanmin(h["min_gap"]) >= -1e-8

@@ -425,8 +425,10 @@ class Stepper:
                 continue  # rounding-level loss (persistent contact): nothing to restore
             w = blk.constraint.jacobian(q1, rows=weight != 0.0).T @ weight
             u = self._kick_direction(w)
-            a = float(u @ (self.model.mass @ u))
-            b = float(v1 @ w)
+            Mu = self.model.mass @ u
+            a = float(u @ Mu)
+            # v.Mu, not v.w: M u = w - G^T mu differs from w where prescribed nodes move
+            b = float(v1 @ Mu)
             disc = b * b + 2.0 * a * loss
             if a <= 0.0 or disc < 0.0:
                 continue
@@ -464,10 +466,6 @@ class Stepper:
     def step(self, state: State, dt: float) -> tuple[State, StepReport]:
         """Solve one step. Raises :class:`StepFailedError` if it does not converge."""
         sch = self.scheme
-        # every step starts from a fresh analysis, so that its result depends on the state
-        # alone (PARDISO's analysis depends on the values it saw): a run resumed from a
-        # checkpoint repeats an uninterrupted one bit for bit
-        self.solver.forget_analysis()
         co = sch.coefficients(state, dt)
         m_b = self.model.n_constraint_rows
         n_c = self.model.n_contact_rows

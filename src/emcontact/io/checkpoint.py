@@ -3,8 +3,8 @@
 A checkpoint lives in ``<run folder>/checkpoint/`` as two files:
 
 * ``state_<step>.npz``: the arrays (positions, velocities, multipliers, accelerations, the
-  active set, the contact blocks' step memory, the 2D snapshot frames), read back with
-  ``allow_pickle=False``;
+  active set, the contact blocks' step memory, the matrix of the linear solver's current
+  analysis, the 2D snapshot frames), read back with ``allow_pickle=False``;
 * ``checkpoint.toml``: step, time, the loop position, the accumulated work, the step control,
   the field files written so far, the number of history rows, the SHA-256 of the npz file and
   of the run's ``scenario.toml``.
@@ -24,6 +24,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+import scipy.sparse as sp
 import tomli_w
 
 from emcontact._typing import FloatArray
@@ -83,6 +84,8 @@ class Checkpoint:
         history_rows: Rows of ``history.csv`` (initial row included) that belong to the state.
         scenario_sha256: Digest of the run's ``scenario.toml``.
         checkpoint_every: The run's checkpoint cadence (a resumed run keeps it).
+        solver_analysis: The matrix of the linear solver's current analysis (PARDISO's
+            matching and scaling depend on its values; the resumed solver analyses it again).
     """
 
     state: State
@@ -92,6 +95,7 @@ class Checkpoint:
     history_rows: int
     scenario_sha256: str
     checkpoint_every: int = 0
+    solver_analysis: sp.csr_matrix | None = None
 
 
 def file_sha256(path: Path) -> str:
@@ -127,6 +131,12 @@ def write_checkpoint(run_dir: Path, ck: Checkpoint) -> Path:
     for k, memory in enumerate(ck.contact_memory):
         for name, value in memory.items():
             arrays[f"contact{k}.{name}"] = np.asarray(value)
+    if ck.solver_analysis is not None:
+        A = ck.solver_analysis
+        arrays["solver.data"] = A.data
+        arrays["solver.indices"] = A.indices
+        arrays["solver.indptr"] = A.indptr
+        arrays["solver.shape"] = np.array(A.shape, dtype=np.int64)
     if ck.output is not None and ck.output.frames:
         arrays["frames.t"] = np.array([t for t, _ in ck.output.frames])
         arrays["frames.x"] = np.stack([x for _, x in ck.output.frames])
@@ -237,6 +247,12 @@ def read_checkpoint(run_dir: Path) -> Checkpoint:
                 tuple(zip(map(float, o["field_times"]), map(str, o["field_files"]), strict=True)),
                 frames,
             )
+        analysis = None
+        if "solver.data" in arrays:
+            analysis = sp.csr_matrix(
+                (arrays["solver.data"], arrays["solver.indices"], arrays["solver.indptr"]),
+                shape=tuple(int(n) for n in arrays["solver.shape"]),
+            )
         return Checkpoint(
             state,
             position,
@@ -245,6 +261,7 @@ def read_checkpoint(run_dir: Path) -> Checkpoint:
             int(meta["history_rows"]),
             str(meta["scenario_sha256"]),
             int(meta["checkpoint_every"]),
+            analysis,
         )
     except (KeyError, TypeError, ValueError) as exc:
         raise CheckpointError(f"{toml_path}: damaged checkpoint ({exc!r})") from None

@@ -156,8 +156,9 @@ class SparseDirectSolver(Protocol):
         """
         ...
 
-    def forget_analysis(self) -> None:
-        """Make the next :meth:`factor` analyse afresh, even if the pattern is unchanged."""
+    @property
+    def analysed_matrix(self) -> csr_matrix | None:
+        """The matrix of the current analysis (None before the first); see the base class."""
         ...
 
     def close(self) -> None:
@@ -225,6 +226,7 @@ class _DirectSolverBase:
         self.stats = SolverStats()
         self._pattern: tuple[Any, Any] | None = None  # (indptr, indices) analysed
         self._A: csr_matrix | None = None  # own copy of the factorised matrix
+        self._analysed: csr_matrix | None = None  # the matrix the analysis saw
 
     # -- backend hooks -----------------------------------------------------------------------
 
@@ -322,20 +324,23 @@ class _DirectSolverBase:
             self.stats.t_solve += time.perf_counter() - t0
         return x
 
-    def forget_analysis(self) -> None:
-        """Make the next :meth:`factor` analyse afresh, even if the pattern is unchanged.
+    @property
+    def analysed_matrix(self) -> csr_matrix | None:
+        """The matrix of the current analysis (None before the first).
 
         The analysis of some backends depends on the values it saw (PARDISO's matching and
-        scaling); forgetting it at fixed points makes the results independent of what was
-        solved before those points.
+        scaling), so later factorisations depend on it too. Analysing this matrix again in a
+        new solver object gives it the same state: that is how a resumed run repeats an
+        uninterrupted one bit for bit.
         """
-        self._pattern = None
+        return self._analysed
 
     def close(self) -> None:
         """Release the analysis, the factorisation and any backend memory (idempotent)."""
         self._do_release()
         self._pattern = None
         self._A = None
+        self._analysed = None
 
     def has_pattern(self, A: csr_matrix) -> bool:
         """Whether ``A`` (canonical CSR) has the analysed sparsity pattern."""
@@ -365,6 +370,7 @@ class _DirectSolverBase:
         self._pattern = None
         self._do_analyse(A)
         self._pattern = (A.indptr.copy(), A.indices.copy())
+        self._analysed = A
         dt = time.perf_counter() - t0
         self.stats.n_analyse += 1
         self.stats.t_analyse += dt
