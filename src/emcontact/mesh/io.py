@@ -154,6 +154,13 @@ def read_mesh_with_report(
     new_id[used] = np.arange(used.size, dtype=np.int64)
     cells = new_id[raw_cells]
     nodes = points[used]
+    not_finite = np.flatnonzero(~np.isfinite(nodes).all(axis=1))
+    if not_finite.size:
+        node = int(used[not_finite[0]])
+        raise MeshError(
+            f"{not_finite.size} node(s) in {name} have non-finite coordinates, "
+            f"e.g. node {node} at {points[node].tolist()}"
+        )
 
     dropped_z = False
     if nodes.shape[1] > cell_type.dim:

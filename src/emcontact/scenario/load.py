@@ -66,6 +66,13 @@ from emcontact.scenario.schema import (
 
 _TOP_KEYS = ("name", "description", "simulation", "solver", "body", "contact")
 
+#: Largest scenario file read (scenario files are hand-written; meshes live in their own files).
+MAX_SCENARIO_BYTES = 1 << 20
+#: Deepest nesting of tables and arrays accepted in a scenario (the schema needs 5 levels).
+MAX_NESTING = 16
+
+_PLAIN_KEY_RE = re.compile(r"[A-Za-z0-9_-]{1,64}")
+
 _C = TypeVar("_C")
 
 
@@ -78,8 +85,9 @@ def _check_keys(table: Mapping[str, Any], path: str, known: Sequence[str]) -> No
     for key, value in table.items():
         if key not in known:
             k = str(key)
+            shown = k if _PLAIN_KEY_RE.fullmatch(k) else short_repr(k, 64)
             raise ScenarioError(
-                join_key(path, k),
+                join_key(path, shown),
                 f"unknown key; allowed: {', '.join(known)}{did_you_mean(k, known)}"
                 f" (got {short_repr(value)})",
             )
@@ -133,6 +141,10 @@ def _required(table: Mapping[str, Any], key: str, path: str) -> Any:
 
 def _build_mesh(value: object, path: str, base_dir: Path | None) -> MeshSpec:
     table = dict(_table(value, path))
+    for k, v in table.items():  # a misspelt generator key is unknown rather than missing
+        if "generator" not in table and did_you_mean(str(k), ["generator"]):
+            hint = did_you_mean(str(k), ["generator"])
+            raise ScenarioError(join_key(path, str(k)), f"unknown key{hint} (got {short_repr(v)})")
     generator = check_enum(
         MeshGenerator, _required(table, "generator", path), join_key(path, "generator")
     )
@@ -147,11 +159,22 @@ def _build_mesh(value: object, path: str, base_dir: Path | None) -> MeshSpec:
 def _resolve_mesh_path(value: object, key: str, base_dir: Path | None) -> Path:
     if not isinstance(value, str | Path) or not str(value):
         raise bad_value(key, "expected a non-empty path string", value)
-    p = Path(value).expanduser()
-    if not p.is_absolute():
-        p = (base_dir if base_dir is not None else Path.cwd()) / p
-    p = p.resolve()
-    if not p.is_file():
+    if "\x00" in str(value):
+        raise bad_value(key, "a path must not contain a NUL character", value)
+    try:
+        p = Path(value).expanduser()
+        if not p.is_absolute():
+            p = (base_dir if base_dir is not None else Path.cwd()) / p
+        p = p.resolve()
+        is_file, is_dir, exists = p.is_file(), p.is_dir(), p.exists()
+    except (OSError, RuntimeError) as err:  # too long, symlink loop, unknown ~user
+        reason = err.strerror if isinstance(err, OSError) and err.strerror else str(err)
+        raise bad_value(key, f"cannot resolve the mesh path: {reason}", value) from None
+    if is_dir:
+        raise bad_value(key, f"is a folder, not a mesh file: {p}", value)
+    if exists and not is_file:
+        raise bad_value(key, f"is not a regular file: {p}", value)
+    if not is_file:
         raise bad_value(key, f"mesh file not found: {p}", value)
     return p
 
@@ -264,7 +287,7 @@ def parse_override_value(text: str) -> Any:
     """A TOML value (``1e-3``, ``[1.0, 0.0]``, ``"x"``, ``true``), else ``text`` as a string."""
     try:
         parsed = tomllib.loads("v = " + text)
-    except tomllib.TOMLDecodeError:
+    except (tomllib.TOMLDecodeError, RecursionError, ValueError):  # ValueError: > 4300 digits
         return text
     return parsed["v"] if list(parsed) == ["v"] else text
 
@@ -364,18 +387,25 @@ def apply_overrides(data: Mapping[str, Any], overrides: Sequence[str]) -> dict[s
 
 
 def _resolve_source(source: str | Path) -> Path:
-    path = Path(source).expanduser()
-    if path.is_file():
+    text = str(source)
+    try:
+        path = Path(source).expanduser()
+        is_file, exists = path.is_file(), path.exists()
+    except (OSError, RuntimeError) as err:  # too long, unknown ~user
+        reason = err.strerror if isinstance(err, OSError) and err.strerror else str(err)
+        raise ScenarioError(
+            "scenario", f"cannot use {short_repr(text)} as a path: {reason}"
+        ) from None
+    if is_file:
         return path
     names = builtin.builtin_names()
-    text = str(source)
     if text in names:
         return builtin.builtin_path(text)
-    if path.exists():
-        raise ScenarioError("scenario", f"{text!r} is not a file")
+    if exists:
+        raise ScenarioError("scenario", f"{short_repr(text)} is not a file")
     raise ScenarioError(
         "scenario",
-        f"no scenario file {text!r} and no built-in scenario of that name"
+        f"no scenario file {short_repr(text)} and no built-in scenario of that name"
         f"{did_you_mean(text, names)}; built-ins: {', '.join(names)}",
     )
 
@@ -384,14 +414,46 @@ def read_scenario_dict(source: str | Path) -> tuple[dict[str, Any], Path]:
     """The raw mapping of a scenario file or built-in name, and the file it came from."""
     path = _resolve_source(source)
     try:
-        text = path.read_text(encoding="utf-8")
+        with path.open("rb") as fh:
+            raw = fh.read(MAX_SCENARIO_BYTES + 1)
+        if len(raw) > MAX_SCENARIO_BYTES:
+            raise ScenarioError(
+                "scenario",
+                f"{path} is larger than the limit of {MAX_SCENARIO_BYTES} bytes for a scenario"
+                f" file (got {path.stat().st_size} bytes)",
+            )
+        text = raw.decode("utf-8")
     except (OSError, UnicodeDecodeError) as err:
         raise ScenarioError("scenario", f"cannot read {path}: {err}") from None
     try:
         data = tomllib.loads(text)
     except tomllib.TOMLDecodeError as err:
         raise ScenarioError(str(path), f"invalid TOML: {err}") from None
+    except RecursionError:
+        raise ScenarioError(str(path), "invalid TOML: arrays or tables nested too deeply") from None
+    except ValueError as err:  # an integer literal beyond Python's digit limit
+        raise ScenarioError(str(path), f"invalid TOML: {str(err).split(';')[0]}") from None
+    _check_nesting(data)
     return data, path
+
+
+def _check_nesting(data: Mapping[str, Any]) -> None:
+    """Reject tables and arrays nested deeper than :data:`MAX_NESTING` (key: the deep path)."""
+    stack: list[tuple[object, str, int]] = [(data, "", 0)]
+    while stack:
+        node, path, depth = stack.pop()
+        if isinstance(node, Mapping):
+            children = [(v, join_key(path, str(k)), depth + 1) for k, v in node.items()]
+        elif isinstance(node, list):
+            children = [(v, f"{path}[{i}]", depth + 1) for i, v in enumerate(node)]
+        else:
+            continue
+        if depth >= MAX_NESTING and children:
+            raise ScenarioError(
+                path if len(path) <= 120 else path[:117] + "...",
+                f"nested more than {MAX_NESTING} levels deep; no scenario key needs that",
+            )
+        stack.extend(children)
 
 
 def load_scenario(source: str | Path, overrides: Sequence[str] = ()) -> Scenario:

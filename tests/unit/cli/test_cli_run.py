@@ -69,9 +69,16 @@ class CliRun:
 
 
 def run_cli(argv: list[str], out: Path) -> CliRun:
-    """``main(argv)`` in this process, with stdout and stderr captured."""
+    """``main(argv)`` in this process, in the folder above ``out``, stdout and stderr captured.
+
+    (The output folder must lie inside the working folder.)
+    """
     stdout, stderr = io.StringIO(), io.StringIO()
-    with contextlib.redirect_stdout(stdout), contextlib.redirect_stderr(stderr):
+    with (
+        contextlib.chdir(out.parent),
+        contextlib.redirect_stdout(stdout),
+        contextlib.redirect_stderr(stderr),
+    ):
         status = main(argv)
     return CliRun(status, stdout.getvalue(), stderr.getvalue(), out)
 
