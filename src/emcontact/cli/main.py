@@ -42,9 +42,15 @@ def _parser() -> argparse.ArgumentParser:
     p = _ArgumentParser(prog="emcontact", description=__doc__)
     sub = p.add_subparsers(dest="command", required=True)
     r = sub.add_parser("run", help="run a scenario (TOML file or built-in name)")
-    r.add_argument("scenario")
-    r.add_argument("--out", type=Path, default=None, help="output folder (default results/NAME)")
-    r.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", dest="overrides")
+    r.add_argument("scenario", help="TOML scenario file, or the name of a built-in scenario")
+    r.add_argument(
+        "--out", type=Path, default=None,
+        help="output folder inside the working folder (default results/NAME)",
+    )  # fmt: skip
+    r.add_argument(
+        "--set", action="append", default=[], metavar="KEY=VALUE", dest="overrides",
+        help="override one scenario value (repeatable)",
+    )  # fmt: skip
     r.add_argument("--quiet", action="store_true", help="no progress line")
     r.add_argument(
         "--checkpoint-every", type=_non_negative_int, default=0, metavar="N",
@@ -54,8 +60,11 @@ def _parser() -> argparse.ArgumentParser:
     c.add_argument("directory", type=Path, help="the run's output folder")
     c.add_argument("--quiet", action="store_true", help="no progress line")
     v = sub.add_parser("validate", help="check a scenario without running it")
-    v.add_argument("scenario")
-    v.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", dest="overrides")
+    v.add_argument("scenario", help="TOML scenario file, or the name of a built-in scenario")
+    v.add_argument(
+        "--set", action="append", default=[], metavar="KEY=VALUE", dest="overrides",
+        help="override one scenario value (repeatable)",
+    )  # fmt: skip
     sub.add_parser("list", help="list the built-in scenarios")
     return p
 

@@ -99,9 +99,17 @@ def _table(value: object, path: str) -> Mapping[str, Any]:
     return value
 
 
+#: Most [[body]] and [[contact]] tables a scenario may have (pair checks grow quadratically).
+MAX_TABLES = 256
+
+
 def _table_list(value: object, path: str) -> list[Mapping[str, Any]]:
     if not isinstance(value, list | tuple):
         raise bad_value(path, f"expected an array of tables [[{path}]]", value)
+    if len(value) > MAX_TABLES:
+        raise ScenarioError(
+            path, f"at most {MAX_TABLES} [[{path}]] tables are allowed (got {len(value)})"
+        )
     return [_table(item, f"{path}[{i}]") for i, item in enumerate(value)]
 
 

@@ -252,6 +252,10 @@ HAND: list[Hostile] = [
             edit=put(G, TORUS)),
     Hostile("set_box_cells_1e5_cubed", "body[0].mesh.cells", ("exceed the limit",),
             source="free_flight_3d", overrides=("body.block.mesh.cells=[100000,100000,100000]",)),
+    Hostile("bodies_300", "body", ("at most 256 [[body]] tables", "(got 300)"),
+            edit=lambda d: d.__setitem__("body", [d["body"][0]] * 300)),
+    Hostile("contacts_300", "contact", ("at most 256 [[contact]] tables", "(got 300)"),
+            base="rings", edit=lambda d: d.__setitem__("contact", [d["contact"][0]] * 300)),
     # missing tables and keys
     Hostile("empty_file", "simulation.time_step", ("required key missing",), text=""),
     Hostile("comments_only", "simulation.time_step", ("required key missing",),
