@@ -14,7 +14,9 @@ at a moderately deformed state of the same model:
 Measured per Newton iteration:
 
 (a) ``InternalForceAssembler.assemble`` in ``DISCRETE_GRADIENT`` mode with the tangent, and
-    separately its element kernel (with and without the tangent) and its serial scatter;
+    separately its element kernel (with and without the tangent) computing the cell values
+    without adding them to the global arrays; the kernel adds them itself (colour by colour,
+    in parallel), so the scatter is reported as (a) minus the kernel;
 (b) the rest of one iteration of ``Stepper.step`` -- mass term, residual, norms of the
     stopping rule, the Newton matrix ``c_M M + w K`` as a new CSR matrix, the increment update --
     re-enacted operation by operation;
@@ -53,12 +55,8 @@ import numpy as np
 import scipy.sparse as sp
 from machine import load_average, machine_lines
 
-from emcontact.assembly.internal_force import (
-    ForceMode,
-    element_forces,
-    scatter_matrix,
-    scatter_vector,
-)
+from emcontact.assembly.fused_kernel import assemble_cells
+from emcontact.assembly.internal_force import ForceMode
 from emcontact.assembly.sparsity import pattern_positions
 from emcontact.assembly.system import InternalForceAssembler
 from emcontact.errors import SolverError
@@ -187,13 +185,17 @@ class Operations:
         self.asm.assemble(ForceMode.DISCRETE_GRADIENT, self.u_a, self.u_b, True)
 
     def _kernels(self, tangent: bool) -> None:
+        """The assembler's kernel calls with the global additions switched off."""
         asm, ua, ub = (
             self.asm,
             self.u_a.reshape(-1, self.model.dim),
             self.u_b.reshape(-1, self.model.dim),
         )
+        f = np.zeros(self.model.n_dofs)
+        data = asm._matrix.data
         for k, b in enumerate(self.model.bodies):
-            element_forces(
+            lay = asm.layouts[k]
+            assemble_cells(
                 int(ForceMode.DISCRETE_GRADIENT),
                 b.material_model,
                 b.lame_lambda,
@@ -204,9 +206,15 @@ class Operations:
                 ua,
                 ub,
                 tangent,
-                asm._fe[k],
-                asm._ke[k],
+                lay.tiles,
+                lay.cell_dofs,
+                asm._indptr,
+                lay.offsets,
+                f,
+                data,
                 asm._status[k],
+                lay.parallel,
+                scatter=False,
             )
 
     def kernel(self) -> None:
@@ -214,15 +222,6 @@ class Operations:
 
     def kernel_force(self) -> None:
         self._kernels(False)
-
-    def scatter(self) -> None:
-        asm = self.asm
-        f = np.zeros(self.model.n_dofs)
-        data = asm._matrix.data
-        data[:] = 0.0
-        for k, b in enumerate(self.model.bodies):
-            scatter_vector(b.cell_dofs, asm._fe[k], f)
-            scatter_matrix(asm.pattern.positions[k], asm._ke[k], data)
 
     # (b)
     def stepper_residual(self) -> None:
@@ -261,7 +260,6 @@ CHEAP = (
     "assemble",
     "kernel",
     "kernel_force",
-    "scatter",
     "stepper_residual",
     "stepper_matrix",
     "stepper_update",
@@ -416,7 +414,14 @@ def print_table(results: list[dict[str, Any]]) -> None:
     line("(a) assembly: residual + tangent", ms("assemble"))
     line("    element kernel (parallel)", ms("kernel"))
     line("      same kernel, force only", ms("kernel_force"))
-    line("    scatter f and K (serial)", ms("scatter"))
+    line(
+        "    scatter f and K (fused: (a) - kernel)",
+        [
+            f"{1e3 * (med(r['assemble']) - med(r['kernel'])):.1f}"
+            f" [{1e3 * (min(r['assemble']) - min(r['kernel'])):.1f}]"
+            for r in results
+        ],
+    )
     line("(b) stepper overhead", [f"{1e3 * b_total(r):.1f}" for r in results])
     line("    mass term, residual, norms", ms("stepper_residual"))
     line("    Newton matrix c_M M + w K (CSR)", ms("stepper_matrix"))

@@ -119,4 +119,46 @@ def pattern_positions(pattern: MatrixPattern, rows: IntArray, cols: IntArray) ->
     return pos.astype(np.int64)
 
 
-__all__ = ["MatrixPattern", "build_pattern", "cell_dof_table", "pattern_positions"]
+def node_block_offsets(
+    pattern: MatrixPattern, cell_dofs: IntArray, positions: IntArray, dim: int
+) -> IntArray:
+    """Offsets of the node blocks of the cell matrices within their CSR rows.
+
+    Entry ``(a i, b k)`` of the matrix of cell ``c`` lies at
+    ``indptr[cell_dofs[c, a dim + i]] + offsets[c, a, b] + k`` of the CSR data: the rows of a
+    node list the same columns, and the columns of a node are adjacent (node-major dofs).
+
+    Args:
+        pattern: The pattern ``positions`` belongs to.
+        cell_dofs: Global dofs per cell. *Shape:* ``(n_cells, n_en dim)``.
+        positions: ``pattern.positions`` of these cells. *Shape:* ``(n_cells, n_en dim, n_en dim)``.
+        dim: Dofs per node.
+
+    Returns:
+        *Shape:* ``(n_cells, n_en, n_en)``.
+
+    Raises:
+        ValueError: If the pattern does not have that node-block layout.
+    """
+    n_cells, n_e = cell_dofs.shape
+    nen = n_e // dim
+    rows = pattern.indptr[cell_dofs]  # (n_cells, n_e)
+    offsets = positions[:, ::dim, ::dim] - rows[:, ::dim, None]
+    i = np.arange(dim)
+    predicted = (
+        rows.reshape(n_cells, nen, dim, 1, 1)
+        + offsets[:, :, None, :, None]
+        + i[None, None, None, None, :]
+    )
+    if not np.array_equal(predicted.reshape(n_cells, n_e, n_e), positions):
+        raise ValueError("the matrix pattern does not consist of node blocks")
+    return np.ascontiguousarray(offsets, dtype=np.int64)
+
+
+__all__ = [
+    "MatrixPattern",
+    "build_pattern",
+    "cell_dof_table",
+    "node_block_offsets",
+    "pattern_positions",
+]

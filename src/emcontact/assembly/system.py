@@ -8,14 +8,14 @@ import numpy as np
 import scipy.sparse as sp
 
 from emcontact._typing import FloatArray
+from emcontact.assembly.colouring import TileColouring, tile_colouring
+from emcontact.assembly.fused_kernel import assemble_cells
 from emcontact.assembly.internal_force import (
+    PARALLEL_MIN_CELLS,
     ForceMode,
     cell_strain_energies,
-    element_forces,
-    scatter_matrix,
-    scatter_vector,
 )
-from emcontact.assembly.sparsity import build_pattern
+from emcontact.assembly.sparsity import build_pattern, node_block_offsets
 from emcontact.model import Model
 
 
@@ -27,22 +27,45 @@ class InvertedCell:
     cell: int
 
 
+@dataclass(frozen=True)
+class BodyLayout:
+    """What the fused kernel needs of one body besides its geometry.
+
+    Attributes:
+        tiles: Tile colouring of the cells (:func:`emcontact.assembly.colouring.tile_colouring`).
+        cell_dofs: Global dofs per cell, int64. *Shape:* ``(n_cells, n_en dim)``.
+        offsets: Node-block offsets in the CSR rows
+            (:func:`emcontact.assembly.sparsity.node_block_offsets`).
+        parallel: Whether the body has enough cells for the parallel path.
+    """
+
+    tiles: TileColouring
+    cell_dofs: np.ndarray
+    offsets: np.ndarray
+    parallel: bool
+
+
 class InternalForceAssembler:
-    """Assembles f_int and its tangent with preallocated per-cell buffers and a fixed pattern."""
+    """Assembles f_int and its tangent straight into a global vector and a fixed CSR pattern."""
 
     def __init__(self, model: Model) -> None:
-        """Allocate buffers and the stiffness pattern for ``model``."""
+        """Build the stiffness pattern, the cell colourings and the CSR offset tables."""
         self.model = model
         self.pattern = build_pattern([b.cell_dofs for b in model.bodies], model.n_dofs)
         self._matrix = self.pattern.empty_matrix()
-        self._fe = []
-        self._ke = []
+        self._indptr = np.ascontiguousarray(self.pattern.indptr, dtype=np.int64)
         self._status = []
-        for b in model.bodies:
-            n_e = b.cell_dofs.shape[1]
-            self._fe.append(np.zeros((b.mesh.n_cells, n_e)))
-            self._ke.append(np.zeros((b.mesh.n_cells, n_e, n_e)))
+        self.layouts: list[BodyLayout] = []
+        for k, b in enumerate(model.bodies):
             self._status.append(np.zeros(b.mesh.n_cells, dtype=np.int64))
+            cell_dofs = np.ascontiguousarray(b.cell_dofs, dtype=np.int64)
+            tiles = tile_colouring(b.cells, model.n_nodes)
+            offsets = node_block_offsets(
+                self.pattern, cell_dofs, self.pattern.positions[k], model.dim
+            )
+            self.layouts.append(
+                BodyLayout(tiles, cell_dofs, offsets, b.mesh.n_cells >= PARALLEL_MIN_CELLS)
+            )
 
     def assemble(
         self, mode: ForceMode, u_a: FloatArray, u_b: FloatArray, want_tangent: bool
@@ -67,17 +90,15 @@ class InternalForceAssembler:
         if want_tangent:
             data[:] = 0.0
         for k, b in enumerate(self.model.bodies):
-            fe, ke, st = self._fe[k], self._ke[k], self._status[k]
-            element_forces(
+            lay, st = self.layouts[k], self._status[k]
+            assemble_cells(
                 int(mode), b.material_model, b.lame_lambda, b.shear_modulus, b.cells,
-                b.geometry.dNdX, b.geometry.wdV, ua, ub, want_tangent, fe, ke, st,
+                b.geometry.dNdX, b.geometry.wdV, ua, ub, want_tangent, lay.tiles,
+                lay.cell_dofs, self._indptr, lay.offsets, f, data, st, lay.parallel,
             )  # fmt: skip
             bad = np.flatnonzero(st)
             if bad.size:
                 return f, None, InvertedCell(b.name, int(bad[0]))
-            scatter_vector(b.cell_dofs, fe, f)
-            if want_tangent:
-                scatter_matrix(self.pattern.positions[k], ke, data)
         return f, (self._matrix if want_tangent else None), None
 
     def strain_energy(self, u: FloatArray) -> float:

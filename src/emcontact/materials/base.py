@@ -28,24 +28,29 @@ from typing import Any, Final, Protocol, TypeAlias, TypeVar, cast
 
 import numpy as np
 from numba import njit
+from numba.misc.special import literally
 
 from emcontact._typing import FloatArray
 from emcontact.errors import ScenarioError
 from emcontact.materials.neo_hookean import (
     NeoHookean,
     neo_hookean_algorithmic_stress,
+    neo_hookean_algorithmic_stress_work,
     neo_hookean_energy_density,
     neo_hookean_material_tangent,
     neo_hookean_out_of_plane_stress,
     neo_hookean_pk2_stress,
+    neo_hookean_stress_tangent_work,
 )
 from emcontact.materials.saint_venant_kirchhoff import (
     SaintVenantKirchhoff,
     svk_algorithmic_stress,
+    svk_algorithmic_stress_work,
     svk_energy_density,
     svk_material_tangent,
     svk_out_of_plane_stress,
     svk_pk2_stress,
+    svk_stress_tangent_work,
 )
 
 MODEL_SVK: Final[int] = 0
@@ -284,18 +289,69 @@ def algorithmic_stress(
     return STATUS_UNKNOWN_MODEL
 
 
+WORK_SLOTS: Final[int] = 4
+"""Scratch tensors ``(WORK_SLOTS, dim, dim)`` the ``*_work`` kernels need."""
+
+
+@_jit
+def stress_tangent_work(
+    dim: int, model: int, lam: float, mu: float, C: FloatArray, want_tangent: bool,
+    S_out: FloatArray, D_out: FloatArray, work: FloatArray,
+) -> int:  # fmt: skip
+    """:func:`pk2_stress` and, if ``want_tangent``, :func:`material_tangent` in one call.
+
+    For the element kernels: ``dim`` (2 or 3, equal to ``C.shape[0]``) is a compile-time
+    constant of each specialisation, nothing is allocated (``work``: scratch of *shape*
+    ``(WORK_SLOTS, dim, dim)``) and one inverse of ``C`` serves both outputs. ``D_out`` is
+    left untouched when ``want_tangent`` is false.
+    """
+    literally(dim)
+    if model == MODEL_SVK:
+        return svk_stress_tangent_work(dim, lam, mu, C, want_tangent, S_out, D_out, work)
+    if model == MODEL_NEO_HOOKE:
+        return neo_hookean_stress_tangent_work(dim, lam, mu, C, want_tangent, S_out, D_out, work)
+    S_out[:] = np.nan
+    D_out[:] = np.nan
+    return STATUS_UNKNOWN_MODEL
+
+
+@_jit
+def algorithmic_stress_work(
+    dim: int, model: int, lam: float, mu: float, Ca: FloatArray, Cb: FloatArray,
+    want_tangent: bool, S_out: FloatArray, D_out: FloatArray, work: FloatArray,
+) -> int:  # fmt: skip
+    """:func:`algorithmic_stress` without allocation, ``D_out`` only if ``want_tangent``.
+
+    ``dim`` and ``work`` as for :func:`stress_tangent_work`. Same values as
+    :func:`algorithmic_stress` up to round-off.
+    """
+    literally(dim)
+    if model == MODEL_SVK:
+        return svk_algorithmic_stress_work(dim, lam, mu, Ca, Cb, want_tangent, S_out, D_out, work)
+    if model == MODEL_NEO_HOOKE:
+        return neo_hookean_algorithmic_stress_work(
+            dim, lam, mu, Ca, Cb, want_tangent, S_out, D_out, work
+        )
+    S_out[:] = np.nan
+    D_out[:] = np.nan
+    return STATUS_UNKNOWN_MODEL
+
+
 __all__ = [
     "MODEL_NEO_HOOKE",
     "MODEL_SVK",
     "STATUS_NONPOSITIVE_DET",
     "STATUS_OK",
     "STATUS_UNKNOWN_MODEL",
+    "WORK_SLOTS",
     "HyperelasticMaterial",
     "Material",
     "algorithmic_stress",
+    "algorithmic_stress_work",
     "energy_density",
     "lame_parameters",
     "material_tangent",
     "out_of_plane_pk2",
     "pk2_stress",
+    "stress_tangent_work",
 ]

@@ -37,14 +37,15 @@ import math
 from dataclasses import dataclass
 
 import numpy as np
+from numba.misc.special import literally
 
 from emcontact._typing import FloatArray
-from emcontact.materials.wrapper import HyperelasticWrapper, jit
+from emcontact.materials.wrapper import HyperelasticWrapper, jit, jit_inline
 
 _FALLBACK_RTOL = 1.0e-8
 
 
-@jit
+@jit_inline
 def _det(A: FloatArray) -> float:
     """Determinant of a (2, 2) or (3, 3) matrix."""
     if A.shape[0] == 2:
@@ -58,10 +59,10 @@ def _det(A: FloatArray) -> float:
     return det3
 
 
-@jit
-def _cofactor_entry(A: FloatArray, i: int, j: int) -> float:
-    """Entry (i, j) of ``cof(A)`` (as :func:`_cofactor`), without a work array."""
-    if A.shape[0] == 2:
+@jit_inline
+def _cofactor_entry(dim: int, A: FloatArray, i: int, j: int) -> float:
+    """Entry (i, j) of the cofactor matrix of the (dim, dim) matrix ``A``."""
+    if dim == 2:
         return float(A[1 - i, 1 - j] if i == j else -A[1 - i, 1 - j])
     i1 = (i + 1) % 3
     i2 = (i + 2) % 3
@@ -70,29 +71,27 @@ def _cofactor_entry(A: FloatArray, i: int, j: int) -> float:
     return float(A[i1, j1] * A[i2, j2] - A[i1, j2] * A[i2, j1])
 
 
-@jit
-def _inverse(A: FloatArray, det: float, inv_out: FloatArray) -> None:
-    """Inverse ``A^-1 = cof(A)^T / det`` of a (2, 2) or (3, 3) matrix with ``det = det A``."""
-    dim = A.shape[0]
+@jit_inline
+def _inverse(dim: int, A: FloatArray, det: float, inv_out: FloatArray) -> None:
+    """Inverse ``A^-1 = cof(A)^T / det`` of a (dim, dim) matrix with ``det = det A``."""
     for i in range(dim):
         for j in range(dim):
-            inv_out[i, j] = _cofactor_entry(A, j, i) / det
+            inv_out[i, j] = _cofactor_entry(dim, A, j, i) / det
 
 
-@jit
-def _det_jump(Cbar: FloatArray, M: FloatArray) -> float:
+@jit_inline
+def _det_jump(dim: int, Cbar: FloatArray, M: FloatArray) -> float:
     """``det(Cbar + M/2) - det(Cbar - M/2) = cof(Cbar):M (+ det(M)/4 if dim = 3)``, exactly."""
-    dim = Cbar.shape[0]
     jump = 0.0
     for i in range(dim):
         for j in range(dim):
-            jump += _cofactor_entry(Cbar, i, j) * M[i, j]
+            jump += _cofactor_entry(dim, Cbar, i, j) * M[i, j]
     if dim == 3:
         jump += 0.25 * _det(M)
     return jump
 
 
-@jit
+@jit_inline
 def _fill_nan(A: FloatArray) -> None:
     """Set every entry of ``A`` (any shape) to NaN."""
     A[:] = np.nan
@@ -121,7 +120,7 @@ def neo_hookean_pk2_stress(lam: float, mu: float, C: FloatArray, S_out: FloatArr
         _fill_nan(S_out)
         return 1
     ln_J = 0.5 * math.log(det_C)
-    _inverse(C, det_C, S_out)
+    _inverse(dim, C, det_C, S_out)
     factor = lam * ln_J - mu
     for i in range(dim):
         for j in range(dim):
@@ -143,19 +142,12 @@ def neo_hookean_out_of_plane_stress(lam: float, mu: float, C: FloatArray) -> flo
     return mu * (1.0 - Ci33) + lam * ln_J * Ci33
 
 
-@jit
-def neo_hookean_material_tangent(lam: float, mu: float, C: FloatArray, D_out: FloatArray) -> int:
-    """Write ``D = lam/2 Ci (x) Ci + (mu - lam ln J) Ci_sym`` into ``D_out`` (dim,)*4."""
-    dim = C.shape[0]
-    det_C = _det(C)
-    if not det_C > 0.0:
-        _fill_nan(D_out)
-        return 1
-    ln_J = 0.5 * math.log(det_C)
-    Ci = np.empty((dim, dim))
-    _inverse(C, det_C, Ci)
-    half_lam = 0.5 * lam
-    half_c = 0.5 * (mu - lam * ln_J)
+@jit_inline
+def _tangent_from_inverse(dim: int, lam: float, mu: float, ln_J: float, Ci: FloatArray,
+                          scale: float, D_out: FloatArray) -> None:  # fmt: skip
+    """``D_out = scale (lam/2 Ci (x) Ci + (mu - lam ln J) Ci_sym)`` from ``Ci = C^-1``."""
+    half_lam = 0.5 * lam * scale
+    half_c = 0.5 * (mu - lam * ln_J) * scale
     for i in range(dim):
         for j in range(dim):
             for k in range(dim):
@@ -163,6 +155,45 @@ def neo_hookean_material_tangent(lam: float, mu: float, C: FloatArray, D_out: Fl
                     D_out[i, j, k, l] = half_lam * Ci[i, j] * Ci[k, l] + half_c * (
                         Ci[i, k] * Ci[j, l] + Ci[i, l] * Ci[j, k]
                     )
+
+
+@jit
+def neo_hookean_material_tangent(lam: float, mu: float, C: FloatArray, D_out: FloatArray) -> int:
+    """Write ``D = lam/2 Ci (x) Ci + (mu - lam ln J) Ci_sym`` into ``D_out`` (dim,)*4."""
+    work = np.empty((1, C.shape[0], C.shape[0]))
+    if C.shape[0] == 2:
+        return neo_hookean_stress_tangent_work(2, lam, mu, C, True, work[0], D_out, work)
+    return neo_hookean_stress_tangent_work(3, lam, mu, C, True, work[0], D_out, work)
+
+
+@jit
+def neo_hookean_stress_tangent_work(
+    dim: int, lam: float, mu: float, C: FloatArray, want_tangent: bool, S_out: FloatArray,
+    D_out: FloatArray, work: FloatArray,
+) -> int:  # fmt: skip
+    """``S(C)`` into ``S_out`` and, if ``want_tangent``, ``D(C)`` into ``D_out``; no allocation.
+
+    ``dim`` (2 or 3) must equal ``C.shape[0]``; each value compiles its own specialisation
+    (fixed-size loops). ``work``: scratch of *shape* ``(>= 1, dim, dim)``; ``S_out`` may be
+    ``work[0]``.
+    """
+    literally(dim)
+    det_C = _det(C)
+    if not det_C > 0.0:
+        _fill_nan(S_out)
+        if want_tangent:
+            _fill_nan(D_out)
+        return 1
+    ln_J = 0.5 * math.log(det_C)
+    Ci = work[0]
+    _inverse(dim, C, det_C, Ci)
+    if want_tangent:
+        _tangent_from_inverse(dim, lam, mu, ln_J, Ci, 1.0, D_out)
+    factor = lam * ln_J - mu
+    for i in range(dim):
+        for j in range(dim):
+            S_out[i, j] = factor * Ci[i, j]
+        S_out[i, i] += mu
     return 0
 
 
@@ -171,11 +202,30 @@ def neo_hookean_algorithmic_stress(
     lam: float, mu: float, Ca: FloatArray, Cb: FloatArray, S_out: FloatArray, D_out: FloatArray
 ) -> int:
     """Gonzalez stress ``Sbar + alpha M`` into ``S_out`` and ``dS_algo/dCb`` into ``D_out``."""
-    dim = Ca.shape[0]
+    work = np.empty((4, Ca.shape[0], Ca.shape[0]))
+    if Ca.shape[0] == 2:
+        return neo_hookean_algorithmic_stress_work(2, lam, mu, Ca, Cb, True, S_out, D_out, work)
+    return neo_hookean_algorithmic_stress_work(3, lam, mu, Ca, Cb, True, S_out, D_out, work)
+
+
+@jit
+def neo_hookean_algorithmic_stress_work(
+    dim: int, lam: float, mu: float, Ca: FloatArray, Cb: FloatArray, want_tangent: bool,
+    S_out: FloatArray, D_out: FloatArray, work: FloatArray,
+) -> int:  # fmt: skip
+    """:func:`neo_hookean_algorithmic_stress` without allocation; ``D_out`` only if asked.
+
+    ``dim`` as for :func:`neo_hookean_stress_tangent_work`. ``work``: scratch of *shape*
+    ``(>= 4, dim, dim)``. The inverse of ``Cbar`` serves both ``Sbar`` and ``Dbar``, and
+    ``Dbar:M = lam/2 (Ci:M) Ci + (mu - lam ln Jbar) Ci M Ci`` is formed without ``Dbar``.
+    """
+    literally(dim)
+    Cbar = work[0]
+    M = work[1]
+    Ci = work[2]
+    tmp = work[3]
     det_a = _det(Ca)
     det_b = _det(Cb)
-    Cbar = np.empty((dim, dim))
-    M = np.empty((dim, dim))
     M_dot_M = 0.0
     Cbar_dot_Cbar = 0.0
     for i in range(dim):
@@ -184,26 +234,31 @@ def neo_hookean_algorithmic_stress(
             M[i, j] = Cb[i, j] - Ca[i, j]
             M_dot_M += M[i, j] * M[i, j]
             Cbar_dot_Cbar += Cbar[i, j] * Cbar[i, j]
-    if not (det_a > 0.0 and det_b > 0.0 and _det(Cbar) > 0.0):
+    det_bar = _det(Cbar)
+    if not (det_a > 0.0 and det_b > 0.0 and det_bar > 0.0):
         _fill_nan(S_out)
-        _fill_nan(D_out)
+        if want_tangent:
+            _fill_nan(D_out)
         return 1
-    neo_hookean_pk2_stress(lam, mu, Cbar, S_out)
-    neo_hookean_material_tangent(lam, mu, Cbar, D_out)
+    ln_J_bar = 0.5 * math.log(det_bar)
+    _inverse(dim, Cbar, det_bar, Ci)
+    factor = lam * ln_J_bar - mu
+    for i in range(dim):
+        for j in range(dim):
+            S_out[i, j] = factor * Ci[i, j]
+        S_out[i, i] += mu
 
     if math.sqrt(M_dot_M) <= _FALLBACK_RTOL * (1.0 + math.sqrt(Cbar_dot_Cbar)):
-        for i in range(dim):
-            for j in range(dim):
-                for k in range(dim):
-                    for l in range(dim):
-                        D_out[i, j, k, l] *= 0.5
+        if want_tangent:
+            _tangent_from_inverse(dim, lam, mu, ln_J_bar, Ci, 0.5, D_out)
         return 0
 
     tr_M = 0.0
     for i in range(dim):
         tr_M += M[i, i]
-    d_ln_J = 0.5 * math.log1p(_det_jump(Cbar, M) / det_a)
-    sum_ln_J = 0.5 * (math.log(det_a) + math.log(det_b))
+    d_ln_J = 0.5 * math.log1p(_det_jump(dim, Cbar, M) / det_a)
+    ln_J_b = 0.5 * math.log(det_b)
+    sum_ln_J = 0.5 * math.log(det_a) + ln_J_b
     dW = 0.5 * mu * tr_M - mu * d_ln_J + 0.5 * lam * d_ln_J * sum_ln_J
 
     Sbar_dot_M = 0.0
@@ -211,30 +266,47 @@ def neo_hookean_algorithmic_stress(
         for j in range(dim):
             Sbar_dot_M += S_out[i, j] * M[i, j]
     alpha = (2.0 * dW - Sbar_dot_M) / M_dot_M
+    if not want_tangent:
+        for i in range(dim):
+            for j in range(dim):
+                S_out[i, j] += alpha * M[i, j]
+        return 0
 
-    Sb = np.empty((dim, dim))
-    neo_hookean_pk2_stress(lam, mu, Cb, Sb)
-    bracket = np.empty((dim, dim))
+    # tmp = Ci M, then Cbar is free for the bracket
+    Ci_dot_M = 0.0
     for i in range(dim):
         for j in range(dim):
-            Dbar_M = 0.0
+            s = 0.0
             for k in range(dim):
-                for l in range(dim):
-                    Dbar_M += D_out[i, j, k, l] * M[k, l]
+                s += Ci[i, k] * M[k, j]
+            tmp[i, j] = s
+            Ci_dot_M += Ci[i, j] * M[i, j]
+    # bracket = (S(Cb) - Sbar - Dbar:M/2 - 2 alpha M)/(M:M), with S(Cb) via the inverse of Cb
+    bracket = Cbar
+    c_b = lam * ln_J_b - mu
+    c_lam = 0.25 * lam * Ci_dot_M
+    c_sym = 0.5 * (mu - lam * ln_J_bar)
+    for i in range(dim):
+        for j in range(dim):
+            CiMCi = 0.0
+            for k in range(dim):
+                CiMCi += tmp[i, k] * Ci[k, j]
+            Sb_ij = c_b * _cofactor_entry(dim, Cb, j, i) / det_b
+            if i == j:
+                Sb_ij += mu
             bracket[i, j] = (
-                Sb[i, j] - S_out[i, j] - 0.5 * Dbar_M - 2.0 * alpha * M[i, j]
+                Sb_ij - S_out[i, j] - c_lam * Ci[i, j] - c_sym * CiMCi - 2.0 * alpha * M[i, j]
             ) / M_dot_M
-
+    _tangent_from_inverse(dim, lam, mu, ln_J_bar, Ci, 0.5, D_out)
+    half_alpha = 0.5 * alpha
     for i in range(dim):
         for j in range(dim):
+            Mij = M[i, j]
             for k in range(dim):
                 for l in range(dim):
-                    value = 0.5 * D_out[i, j, k, l] + M[i, j] * bracket[k, l]
-                    if i == k and j == l:
-                        value += 0.5 * alpha
-                    if i == l and j == k:
-                        value += 0.5 * alpha
-                    D_out[i, j, k, l] = value
+                    D_out[i, j, k, l] += Mij * bracket[k, l]
+            D_out[i, j, i, j] += half_alpha
+            D_out[i, j, j, i] += half_alpha
         for j in range(dim):
             S_out[i, j] += alpha * M[i, j]
     return 0
@@ -273,8 +345,10 @@ class NeoHookean(HyperelasticWrapper):
 __all__ = [
     "NeoHookean",
     "neo_hookean_algorithmic_stress",
+    "neo_hookean_algorithmic_stress_work",
     "neo_hookean_energy_density",
     "neo_hookean_material_tangent",
     "neo_hookean_out_of_plane_stress",
     "neo_hookean_pk2_stress",
+    "neo_hookean_stress_tangent_work",
 ]

@@ -26,8 +26,10 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+from numba.misc.special import literally
+
 from emcontact._typing import FloatArray
-from emcontact.materials.wrapper import HyperelasticWrapper, jit
+from emcontact.materials.wrapper import HyperelasticWrapper, jit, jit_inline
 
 
 @jit
@@ -122,6 +124,74 @@ def svk_algorithmic_stress(
     return 0
 
 
+@jit_inline
+def _fill_tangent(dim: int, lam: float, mu: float, scale: float, D_out: FloatArray) -> None:
+    """``D_out = scale (lam I (x) I + 2 mu Isym)/2``."""
+    for i in range(dim):
+        for j in range(dim):
+            for k in range(dim):
+                for l in range(dim):
+                    value = 0.0
+                    if i == j and k == l:
+                        value += 0.5 * lam
+                    if i == k and j == l:
+                        value += 0.5 * mu
+                    if i == l and j == k:
+                        value += 0.5 * mu
+                    D_out[i, j, k, l] = scale * value
+
+
+@jit_inline
+def _stress_of_strain(dim: int, lam: float, mu: float, E: FloatArray, S_out: FloatArray) -> None:
+    """``S = lam (tr E) I + 2 mu E``, ``E`` and ``S_out`` (dim, dim) (may be the same array)."""
+    tr_E = 0.0
+    for i in range(dim):
+        tr_E += E[i, i]
+    for i in range(dim):
+        for j in range(dim):
+            S_out[i, j] = 2.0 * mu * E[i, j]
+        S_out[i, i] += lam * tr_E
+
+
+@jit
+def svk_stress_tangent_work(
+    dim: int, lam: float, mu: float, C: FloatArray, want_tangent: bool, S_out: FloatArray,
+    D_out: FloatArray, work: FloatArray,
+) -> int:  # fmt: skip
+    """``S(C)`` into ``S_out`` and, if ``want_tangent``, ``D`` into ``D_out``.
+
+    ``dim`` (2 or 3) must equal ``C.shape[0]`` (one specialisation per value); ``work`` is
+    unused.
+    """
+    literally(dim)
+    for i in range(dim):
+        for j in range(dim):
+            S_out[i, j] = 0.5 * (C[i, j] - 1.0) if i == j else 0.5 * C[i, j]
+    _stress_of_strain(dim, lam, mu, S_out, S_out)
+    if want_tangent:
+        _fill_tangent(dim, lam, mu, 1.0, D_out)
+    return 0
+
+
+@jit
+def svk_algorithmic_stress_work(
+    dim: int, lam: float, mu: float, Ca: FloatArray, Cb: FloatArray, want_tangent: bool,
+    S_out: FloatArray, D_out: FloatArray, work: FloatArray,
+) -> int:  # fmt: skip
+    """:func:`svk_algorithmic_stress`, ``D_out`` only if ``want_tangent``; ``dim`` as above."""
+    literally(dim)
+    for i in range(dim):
+        for j in range(dim):
+            if i == j:
+                S_out[i, j] = 0.25 * ((Ca[i, j] - 1.0) + (Cb[i, j] - 1.0))
+            else:
+                S_out[i, j] = 0.25 * (Ca[i, j] + Cb[i, j])
+    _stress_of_strain(dim, lam, mu, S_out, S_out)
+    if want_tangent:
+        _fill_tangent(dim, lam, mu, 0.5, D_out)
+    return 0
+
+
 @dataclass(frozen=True, slots=True)
 class SaintVenantKirchhoff(HyperelasticWrapper):
     """Saint Venant-Kirchhoff material ``W = lam/2 (tr E)^2 + mu E:E``. SI units.
@@ -155,8 +225,10 @@ class SaintVenantKirchhoff(HyperelasticWrapper):
 __all__ = [
     "SaintVenantKirchhoff",
     "svk_algorithmic_stress",
+    "svk_algorithmic_stress_work",
     "svk_energy_density",
     "svk_material_tangent",
     "svk_out_of_plane_stress",
     "svk_pk2_stress",
+    "svk_stress_tangent_work",
 ]

@@ -25,6 +25,15 @@ def jit(func: KernelT) -> KernelT:
     return cast(KernelT, njit(cache=True)(func))
 
 
+def jit_inline(func: KernelT) -> KernelT:
+    """As :func:`jit`, and inlined into numba callers (``inline="always"``).
+
+    For the small kernels that the element loops call per Gauss point: inlined, the tensor
+    dimension is a compile-time constant there and the fixed-size loops unroll.
+    """
+    return cast(KernelT, njit(cache=True)(func))
+
+
 def as_tensor(C: FloatArray, name: str) -> FloatArray:
     """Return ``C`` as a C-contiguous float64 (dim, dim) array with dim in {2, 3}, or raise."""
     array = np.ascontiguousarray(C, dtype=np.float64)
@@ -127,4 +136,4 @@ class HyperelasticWrapper:
         return S, D
 
 
-__all__ = ["HyperelasticWrapper", "as_tensor", "check_positive_det", "jit"]
+__all__ = ["HyperelasticWrapper", "as_tensor", "check_positive_det", "jit", "jit_inline"]
