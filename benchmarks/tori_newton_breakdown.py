@@ -58,7 +58,7 @@ from machine import load_average, machine_lines
 from emcontact.assembly.fused_kernel import assemble_cells
 from emcontact.assembly.internal_force import ForceMode
 from emcontact.assembly.sparsity import pattern_positions
-from emcontact.assembly.system import InternalForceAssembler
+from emcontact.assembly.system import InternalForceAssembler, linear_combination
 from emcontact.errors import SolverError
 from emcontact.integrators.base import State
 from emcontact.integrators.stepper import Stepper
@@ -247,7 +247,7 @@ class Operations:
 
     def stepper_matrix(self) -> None:
         co, K = self.co, self.K
-        data = co.w_new * K.data + co.c_mass * self.mass_data
+        data = linear_combination(co.w_new, K.data, co.c_mass, self.mass_data)
         Kt = sp.csr_matrix((data, K.indices, K.indptr), shape=K.shape)
         _ = -self.f_int, Kt
 

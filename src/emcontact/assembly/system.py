@@ -6,6 +6,7 @@ from dataclasses import dataclass
 
 import numpy as np
 import scipy.sparse as sp
+from numba import njit, prange
 
 from emcontact._typing import FloatArray
 from emcontact.assembly.colouring import TileColouring, tile_colouring
@@ -17,6 +18,23 @@ from emcontact.assembly.internal_force import (
 )
 from emcontact.assembly.sparsity import build_pattern, node_block_offsets
 from emcontact.model import Model
+
+
+@njit(cache=True, parallel=True)
+def _axpby(a, x, b, y, out):  # type: ignore[no-untyped-def]
+    for i in prange(x.shape[0]):
+        out[i] = a * x[i] + b * y[i]
+
+
+def linear_combination(a: float, x: FloatArray, b: float, y: FloatArray) -> FloatArray:
+    """``a x + b y`` in one parallel pass: the values of the NumPy expression, bit for bit.
+
+    For the Newton matrix ``w K + c_M M`` on the stiffness pattern (``x``, ``y``: CSR values of
+    one pattern, *shape* ``(nnz,)``); NumPy takes three passes and two temporaries.
+    """
+    out = np.empty_like(x)
+    _axpby(float(a), x, float(b), y, out)
+    return out
 
 
 @dataclass(frozen=True)
@@ -116,4 +134,4 @@ class InternalForceAssembler:
         return total
 
 
-__all__ = ["InternalForceAssembler", "InvertedCell"]
+__all__ = ["BodyLayout", "InternalForceAssembler", "InvertedCell", "linear_combination"]

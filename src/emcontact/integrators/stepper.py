@@ -27,7 +27,7 @@ from numpy.typing import NDArray
 from emcontact._typing import BoolArray, FloatArray, IntArray
 from emcontact.assembly.internal_force import ForceMode
 from emcontact.assembly.sparsity import pattern_positions
-from emcontact.assembly.system import InternalForceAssembler
+from emcontact.assembly.system import InternalForceAssembler, linear_combination
 from emcontact.constraints.nodal import NodalConstraint
 from emcontact.errors import SolverError
 from emcontact.integrators.base import Scheme, State, StepCoefficients
@@ -80,7 +80,7 @@ def _csr_plan(size: int, rows: IntArray, cols: IntArray) -> _CsrPlan:
 
 def _check_finite(state: State) -> None:
     """Raise :class:`StepFailedError` if any array of ``state`` holds NaN or Inf."""
-    for name in ("q", "v", "lam", "a", "contact_lam"):
+    for name in ("q", "v", "lam", "a", "r", "contact_lam"):
         value = getattr(state, name)
         if value is not None and not np.all(np.isfinite(value)):
             raise StepFailedError(f"non-finite {name} in the new state")
@@ -215,8 +215,8 @@ class Stepper:
         n = self.model.n_dofs
         w = co.w_new
         if not m and not Ts:  # the stiffness pattern itself: no triplets, no sorting
-            data = w * K.data + co.c_mass * self._mass_data
-            return sp.csr_matrix((data, K.indices, K.indptr), shape=K.shape), 1.0
+            values = linear_combination(w, K.data, co.c_mass, self._mass_data)
+            return sp.csr_matrix((values, K.indices, K.indptr), shape=K.shape), 1.0
         rows = [self._K_rows]
         cols = [K.indices]
         vals = [w * K.data + co.c_mass * self._mass_data]

@@ -74,9 +74,10 @@ def _cofactor_entry(dim: int, A: FloatArray, i: int, j: int) -> float:
 @jit_inline
 def _inverse(dim: int, A: FloatArray, det: float, inv_out: FloatArray) -> None:
     """Inverse ``A^-1 = cof(A)^T / det`` of a (dim, dim) matrix with ``det = det A``."""
+    r = 1.0 / det
     for i in range(dim):
         for j in range(dim):
-            inv_out[i, j] = _cofactor_entry(dim, A, j, i) / det
+            inv_out[i, j] = _cofactor_entry(dim, A, j, i) * r
 
 
 @jit_inline
@@ -283,7 +284,8 @@ def neo_hookean_algorithmic_stress_work(
             Ci_dot_M += Ci[i, j] * M[i, j]
     # bracket = (S(Cb) - Sbar - Dbar:M/2 - 2 alpha M)/(M:M), with S(Cb) via the inverse of Cb
     bracket = Cbar
-    c_b = lam * ln_J_b - mu
+    c_b = (lam * ln_J_b - mu) / det_b
+    inv_MM = 1.0 / M_dot_M
     c_lam = 0.25 * lam * Ci_dot_M
     c_sym = 0.5 * (mu - lam * ln_J_bar)
     for i in range(dim):
@@ -291,12 +293,12 @@ def neo_hookean_algorithmic_stress_work(
             CiMCi = 0.0
             for k in range(dim):
                 CiMCi += tmp[i, k] * Ci[k, j]
-            Sb_ij = c_b * _cofactor_entry(dim, Cb, j, i) / det_b
+            Sb_ij = c_b * _cofactor_entry(dim, Cb, j, i)
             if i == j:
                 Sb_ij += mu
             bracket[i, j] = (
                 Sb_ij - S_out[i, j] - c_lam * Ci[i, j] - c_sym * CiMCi - 2.0 * alpha * M[i, j]
-            ) / M_dot_M
+            ) * inv_MM
     _tangent_from_inverse(dim, lam, mu, ln_J_bar, Ci, 0.5, D_out)
     half_alpha = 0.5 * alpha
     for i in range(dim):
