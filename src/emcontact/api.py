@@ -6,7 +6,7 @@ from collections.abc import Callable
 from pathlib import Path
 
 from emcontact.io.checkpoint import CheckpointError, file_sha256, read_checkpoint
-from emcontact.output import RunOutput
+from emcontact.output import RunOutput, locked_folder
 from emcontact.scenario.build import build
 from emcontact.scenario.load import dump_scenario, load_scenario
 from emcontact.scenario.schema import Scenario
@@ -48,23 +48,24 @@ def simulate(
 
     Returns:
         The run's :class:`~emcontact.simulation.Results` (history as arrays).
+
+    Raises:
+        OutputLockedError: Another run or resume is writing into ``out``.
     """
     problem = build(scenario)
-    output = None
-    digest = ""
-    if out is not None:
-        out = Path(out)
-        out.mkdir(parents=True, exist_ok=True)
+    if out is None:
+        if checkpoint_every:
+            raise ValueError("checkpoint_every needs an output folder")
+        return run(problem.model, problem.scheme, problem.settings, None, progress,
+                   catch_interrupt=catch_interrupt)  # fmt: skip
+    out = Path(out)
+    with locked_folder(out):
         dump_scenario(scenario, out / SCENARIO_FILE)
-        digest = file_sha256(out / SCENARIO_FILE)
-        output = _output(scenario, out)
-    elif checkpoint_every:
-        raise ValueError("checkpoint_every needs an output folder")
-    return run(
-        problem.model, problem.scheme, problem.settings, output, progress,
-        checkpoint_every=checkpoint_every, scenario_sha256=digest,
-        catch_interrupt=catch_interrupt,
-    )  # fmt: skip
+        return run(
+            problem.model, problem.scheme, problem.settings, _output(scenario, out), progress,
+            checkpoint_every=checkpoint_every, scenario_sha256=file_sha256(out / SCENARIO_FILE),
+            catch_interrupt=catch_interrupt,
+        )  # fmt: skip
 
 
 def resume(
@@ -80,22 +81,25 @@ def resume(
     are those of an uninterrupted run, bit for bit.
 
     Raises:
-        CheckpointError: No checkpoint, a damaged one, or a changed ``scenario.toml``.
+        CheckpointError: No checkpoint, a damaged one, a changed ``scenario.toml``, or a model
+            that differs from the checkpoint's (a mesh file changed).
+        OutputLockedError: Another run or resume is writing into ``run_dir``.
     """
     run_dir = Path(run_dir)
-    ck = read_checkpoint(run_dir)
-    scenario_path = run_dir / SCENARIO_FILE
-    if not scenario_path.is_file():
-        raise CheckpointError(f"{scenario_path} is missing")
-    if file_sha256(scenario_path) != ck.scenario_sha256:
-        raise CheckpointError(f"{scenario_path} has changed since the checkpoint was written")
-    scenario = load_scenario(scenario_path)
-    problem = build(scenario)
-    return run(
-        problem.model, problem.scheme, problem.settings, _output(scenario, run_dir), progress,
-        checkpoint_every=ck.checkpoint_every, resume_from=ck,
-        scenario_sha256=ck.scenario_sha256, catch_interrupt=catch_interrupt,
-    )  # fmt: skip
+    with locked_folder(run_dir):
+        ck = read_checkpoint(run_dir)
+        scenario_path = run_dir / SCENARIO_FILE
+        if not scenario_path.is_file():
+            raise CheckpointError(f"{scenario_path} is missing")
+        if file_sha256(scenario_path) != ck.scenario_sha256:
+            raise CheckpointError(f"{scenario_path} has changed since the checkpoint was written")
+        scenario = load_scenario(scenario_path)
+        problem = build(scenario)
+        return run(
+            problem.model, problem.scheme, problem.settings, _output(scenario, run_dir), progress,
+            checkpoint_every=ck.checkpoint_every, resume_from=ck,
+            scenario_sha256=ck.scenario_sha256, catch_interrupt=catch_interrupt,
+        )  # fmt: skip
 
 
 __all__ = ["SCENARIO_FILE", "resume", "simulate"]

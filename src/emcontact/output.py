@@ -2,17 +2,25 @@
 
 from __future__ import annotations
 
-from collections.abc import Mapping
+import contextlib
+import shutil
+from collections.abc import Iterator, Mapping
 from pathlib import Path
 
 import meshio
 import numpy as np
 
+try:
+    import fcntl
+except ImportError:  # not POSIX: no folder lock
+    fcntl = None  # type: ignore[assignment]
+
 from emcontact._typing import FloatArray
 from emcontact.assembly.stress import cell_cauchy_stress
 from emcontact.assembly.system import InternalForceAssembler
+from emcontact.errors import EmcontactError
 from emcontact.integrators.base import State
-from emcontact.io.checkpoint import Checkpoint, CheckpointError, OutputMemory
+from emcontact.io.checkpoint import CHECKPOINT_DIR, Checkpoint, CheckpointError, OutputMemory
 from emcontact.io.history import HistoryWriter, history_columns, read_history
 from emcontact.io.vtk import VtkSeriesWriter, von_mises
 from emcontact.mesh.topology import boundary_facets
@@ -25,6 +33,42 @@ SNAPSHOT_FRAMES = 10
 """Frames shown in ``snapshots.png`` (chosen evenly among the field outputs)."""
 
 _MESHIO_CELL = {"quad4": "quad", "hex8": "hexahedron"}
+
+STALE_OUTPUTS = (
+    "status.txt",
+    "energy.png",
+    "momentum.png",
+    "newton.png",
+    "snapshots.png",
+    "contact.png",
+)
+"""Files written at the end of a run; a new run in the same folder removes them first."""
+
+LOCK_FILE = ".emcontact.lock"
+"""Lock file that keeps two runs out of one output folder."""
+
+
+class OutputLockedError(EmcontactError):
+    """Another run is writing into the same output folder."""
+
+
+@contextlib.contextmanager
+def locked_folder(directory: Path) -> Iterator[None]:
+    """Hold an exclusive lock on ``directory`` (created if missing) while the block runs.
+
+    The lock is an ``flock`` on ``directory/.emcontact.lock``, released when the block ends or
+    the process dies, however it dies. A second run or resume on the same folder meanwhile gets
+    :class:`OutputLockedError`.
+    """
+    directory.mkdir(parents=True, exist_ok=True)
+    with open(directory / LOCK_FILE, "a+b") as fh:
+        if fcntl is not None:
+            try:
+                fcntl.flock(fh.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except OSError:
+                raise OutputLockedError(f"{directory} is in use by another emcontact run") from None
+        yield
+
 
 CONTACT_COLUMNS = (
     "active_contacts",
@@ -79,8 +123,17 @@ class RunOutput:
     def start(
         self, model: Model, asm: InternalForceAssembler, state: State, row: Mapping[str, float]
     ) -> None:
-        """Open the history and write the initial row and fields."""
+        """Open the history and write the initial row and fields.
+
+        Files that only the end of a run (or a checkpoint) writes are removed first, so that a
+        folder reused by a new run never shows the status, plots or checkpoint of an old one.
+        """
         self.directory.mkdir(parents=True, exist_ok=True)
+        for name in STALE_OUTPUTS:
+            (self.directory / name).unlink(missing_ok=True)
+        for old in self.directory.glob("segmentation_t*.vtu"):
+            old.unlink()
+        shutil.rmtree(self.directory / CHECKPOINT_DIR, ignore_errors=True)
         extra = tuple(CONTACT_COLUMNS) if model.contacts else ()
         self._history = HistoryWriter(
             self.directory / "history.csv", history_columns(model.dim, extra)
@@ -105,18 +158,36 @@ class RunOutput:
         path = self.directory / "history.csv"
         extra = tuple(CONTACT_COLUMNS) if model.contacts else ()
         columns = history_columns(model.dim, extra)
+        # everything is checked before anything is changed
         try:
             kept = read_history(path)
-            self._history = HistoryWriter(path, columns, keep_rows=ck.history_rows)
+        except (OSError, ValueError) as exc:
+            raise CheckpointError(f"cannot read {path}: {exc}") from None
+        n = ck.history_rows
+        if list(kept) != list(columns) or kept["step"].shape[0] < n:
+            raise CheckpointError(f"{path} does not match the checkpoint (columns or row count)")
+        if kept["step"][n - 1] != ck.state.step or kept["time"][n - 1] != ck.state.t:
+            raise CheckpointError(
+                f"{path}: row {n - 1} is not the checkpoint's step {ck.state.step} at "
+                f"t = {ck.state.t!r}"
+            )
+        for _, name in ck.output.field_entries:
+            if Path(name).name != name or not (self.directory / name).is_file():
+                raise CheckpointError(f"field file {name!r} is missing from {self.directory}")
+        try:
+            self._history = HistoryWriter(path, columns, keep_rows=n)
             self._vtk = VtkSeriesWriter(self.directory, "fields")
             self._vtk.restore(ck.output.field_entries)
         except (OSError, ValueError) as exc:
             raise CheckpointError(f"cannot resume the outputs in {self.directory}: {exc}") from None
-        if list(kept) != list(columns) or kept["step"].shape[0] < ck.history_rows:
-            raise CheckpointError(f"{path} does not match the checkpoint")
         self._last_field_step = ck.output.last_field_step
         self._frames = [(t, np.asarray(x)) for t, x in ck.output.frames]
         return [{name: float(kept[name][i]) for name in columns} for i in range(ck.history_rows)]
+
+    def sync(self) -> None:
+        """Force the history rows written so far onto the disk (before a checkpoint)."""
+        if self._history is not None:
+            self._history.sync()
 
     def memory(self) -> OutputMemory:
         """What a checkpoint needs to continue these outputs."""
@@ -252,4 +323,12 @@ class RunOutput:
         (self.directory / "status.txt").write_text(status, encoding="utf-8")
 
 
-__all__ = ["CONTACT_COLUMNS", "RunOutput", "contact_fields"]
+__all__ = [
+    "CONTACT_COLUMNS",
+    "LOCK_FILE",
+    "STALE_OUTPUTS",
+    "OutputLockedError",
+    "RunOutput",
+    "contact_fields",
+    "locked_folder",
+]

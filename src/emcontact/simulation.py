@@ -8,6 +8,7 @@ An unconverged or non-finite step is never accepted.
 from __future__ import annotations
 
 import contextlib
+import hashlib
 import signal
 import threading
 import time as _time
@@ -267,6 +268,8 @@ def run(
     )  # fmt: skip
     asm = stepper.assembler
     dt, end, rule = settings.time_step, settings.end_time, settings.adaptive
+    fingerprint = model_fingerprint(model) if output is not None else ""
+
     if resume_from is None:
         state = initial_state(model, scheme, stepper)
         c0 = conserved_quantities(model, asm, state)
@@ -288,7 +291,7 @@ def run(
     else:
         assert output is not None
         state, position = resume_from.state, resume_from.position
-        _check_resumable(model, resume_from, rule)
+        _check_resumable(model, resume_from, rule, fingerprint, dt, end)
         for blk, memory in zip(model.contacts, resume_from.contact_memory, strict=True):
             blk.constraint.restore_step_memory(memory)
         if resume_from.solver_analysis is not None:  # the solver state of the original run
@@ -322,6 +325,7 @@ def run(
 
     def save_checkpoint() -> None:
         assert output is not None
+        output.sync()  # the rows the checkpoint counts are on disk before it is committed
         write_checkpoint(
             output.directory,
             Checkpoint(
@@ -333,6 +337,7 @@ def run(
                 scenario_sha256,
                 checkpoint_every,
                 solver.analysed_matrix,
+                fingerprint,
             ),
         )
 
@@ -386,16 +391,45 @@ def run(
         except (ConvergenceError, EmcontactError) as exc:
             completed = False
             message = str(exc)
-    history = {name: np.array([r[name] for r in rows], dtype=np.float64) for name in rows[0]}
-    if output is not None:
-        output.finish(model, asm, state, history, completed, message, interrupted)
+        # still inside the signal guard: a first Ctrl-C now lets the plots and status finish
+        history = {name: np.array([r[name] for r in rows], dtype=np.float64) for name in rows[0]}
+        if output is not None:
+            output.finish(model, asm, state, history, completed, message, interrupted)
     return Results(
         history, state, completed, message, output.directory if output else None, interrupted
     )
 
 
-def _check_resumable(model: Model, ck: Checkpoint, rule: AdaptiveStepping | None) -> None:
-    """The checkpoint's arrays fit the model rebuilt from the run's scenario."""
+def model_fingerprint(model: Model) -> str:
+    """SHA-256 of what a model is made of: reference coordinates, cells, sizes, mass matrix.
+
+    A resumed run rebuilds the model from ``scenario.toml``; a mesh file changed since the
+    checkpoint gives another fingerprint, and the resume is refused.
+    """
+    h = hashlib.sha256()
+    sizes = (model.dim, model.n_dofs, model.n_constraint_rows, model.n_contact_rows)
+    h.update(np.array(sizes, dtype=np.int64).tobytes())
+    h.update(np.ascontiguousarray(model.reference, dtype=np.float64).tobytes())
+    for b in model.bodies:
+        h.update(np.ascontiguousarray(b.cells, dtype=np.int64).tobytes())
+    h.update(np.ascontiguousarray(model.mass.tocsr().data, dtype=np.float64).tobytes())
+    return h.hexdigest()
+
+
+def _check_resumable(
+    model: Model,
+    ck: Checkpoint,
+    rule: AdaptiveStepping | None,
+    fingerprint: str,
+    dt: float,
+    end: float,
+) -> None:
+    """The checkpoint belongs to the model rebuilt from the run's scenario, and is consistent."""
+    if ck.model_sha256 != fingerprint:
+        raise CheckpointError(
+            "the model built from scenario.toml differs from the checkpoint's "
+            "(a mesh file changed since the checkpoint was written?)"
+        )
     s = ck.state
     n, m, n_c = model.n_dofs, model.n_constraint_rows, model.n_contact_rows
     sizes = {
@@ -403,11 +437,14 @@ def _check_resumable(model: Model, ck: Checkpoint, rule: AdaptiveStepping | None
         "v": (s.v, n),
         "lam": (s.lam, m),
         "a": (s.a, n),
+        "r": (s.r, n),
+        "v_mean": (s.v_mean, n),
         "contact_lam": (s.contact_lam, n_c),
         "contact_active": (s.contact_active, n_c),
     }
     for name, (value, size) in sizes.items():
-        if value is not None and value.shape != (size,):
+        empty_r = name == "r" and value is not None and value.shape == (0,)  # Newmark: unused
+        if value is not None and value.shape != (size,) and not empty_r:
             raise CheckpointError(
                 f"checkpoint array {name} has shape {value.shape}, the model needs ({size},)"
             )
@@ -418,6 +455,13 @@ def _check_resumable(model: Model, ck: Checkpoint, rule: AdaptiveStepping | None
         )
     if (ck.position.control is None) != (rule is None):
         raise CheckpointError("checkpoint and scenario disagree on adaptive stepping")
+    k = ck.position.nominal_steps
+    if rule is None and not abs(s.t - min(k * dt, end)) <= 1e-9 * dt:
+        raise CheckpointError(
+            f"checkpoint time {s.t!r} is not the end of nominal step {k} (time_step {dt!r})"
+        )
+    if not s.t <= end * (1.0 + 1e-12) + 1e-300:
+        raise CheckpointError(f"checkpoint time {s.t!r} lies after end_time {end!r}")
 
 
 __all__ = ["Progress", "Results", "RunSettings", "conserved_quantities", "initial_state", "run"]

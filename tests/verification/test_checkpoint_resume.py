@@ -222,3 +222,153 @@ def test_checkpoint_files_are_data_not_code(tmp_path: Path) -> None:
         assert all(data[name].dtype != object for name in data.files)
     meta = tomllib.loads((folder / "checkpoint.toml").read_text())
     assert meta["step"] == 9 and meta["history_rows"] == 10 and len(meta["arrays_sha256"]) == 64
+
+
+# --------------------------------------------------------------------------------------------
+# Other schemes, damaged checkpoints, changed inputs, reused folders, locks, late signals
+# --------------------------------------------------------------------------------------------
+
+
+def _copy_mid_run(scenario_data: dict, tmp_path: Path, every: int, at: int) -> tuple[Path, Path]:
+    """Run to the end with checkpoints every ``every`` steps; copy the folder at step ``at``."""
+    scenario = load_scenario(_write(tmp_path / "s.toml", scenario_data))
+    a, b = tmp_path / "a", tmp_path / "b"
+
+    def copy(p: Progress) -> None:
+        if p.step == at and not b.exists():
+            shutil.copytree(a, b)
+
+    assert simulate(scenario, a, copy, checkpoint_every=every).completed
+    assert b.exists()
+    return a, b
+
+
+@pytest.mark.parametrize("integrator", ["hht", "newmark", "midpoint"])
+def test_other_schemes_resume_bit_for_bit(tmp_path: Path, integrator: str) -> None:
+    """HHT and Newmark carry accelerations (and HHT the force term r) over steps."""
+    d = _impact_dict("mortar", end=1.2, integrator=integrator)
+    a, b = _copy_mid_run(d, tmp_path, every=25, at=104)
+    assert read_checkpoint(b).state.step == 100
+    assert resume(b).completed
+    assert (a / "history.csv").read_bytes() == (b / "history.csv").read_bytes()
+
+
+def test_quasi_static_run_resumes_bit_for_bit(tmp_path: Path) -> None:
+    from emcontact.scenario.load import read_scenario_dict, scenario_to_dict
+
+    data = scenario_to_dict(load_scenario("patch_test"))
+    assert data["simulation"]["integrator"] == "static"
+    a, b = _copy_mid_run(data, tmp_path, every=1, at=3)
+    assert resume(b).completed
+    assert (a / "history.csv").read_bytes() == (b / "history.csv").read_bytes()
+    assert read_scenario_dict("patch_test")  # the built-in exists as a file
+
+
+def _damaged(tmp_path: Path, edit: str) -> tuple[Path, bytes]:
+    """A run folder after a kill (checkpoint at step 20, rows to 25) with a damaged TOML."""
+    _a, b = _copy_mid_run(_impact_dict("mortar", end=0.3), tmp_path, every=10, at=25)
+    toml = b / "checkpoint" / "checkpoint.toml"
+    key, value = edit.split("=", 1)
+    lines = [f"{key} = {value}" if ln.startswith(f"{key} =") else ln
+             for ln in toml.read_text().splitlines()]  # fmt: skip
+    toml.write_text("\n".join(lines) + "\n")
+    return b, (b / "history.csv").read_bytes()
+
+
+@pytest.mark.parametrize(
+    "edit",
+    ["history_rows=1", "history_rows=-3", "nominal_steps=-100", "nominal_steps=7", "work=nan",
+     "time=0.55", "step=5", "contact_blocks=99999", 'model_sha256="0"'],
+)  # fmt: skip
+def test_a_damaged_checkpoint_is_refused_before_anything_changes(
+    tmp_path: Path, edit: str, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    b, history = _damaged(tmp_path, edit)
+    monkeypatch.chdir(tmp_path)
+    assert main(["resume", "b", "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert err.startswith("emcontact: error: DIR: cannot resume") and err.count("\n") == 1
+    assert (b / "history.csv").read_bytes() == history  # nothing truncated
+
+
+def test_a_missing_field_file_is_refused_before_the_history_is_cut(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    b, history = _damaged(tmp_path, "format=1")
+    (b / "fields_00001.vtu").unlink()
+    monkeypatch.chdir(tmp_path)
+    assert main(["resume", "b", "--quiet"]) == 2
+    assert "fields_00001.vtu" in capsys.readouterr().err
+    assert (b / "history.csv").read_bytes() == history
+
+
+def test_a_changed_mesh_file_is_refused(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """The scenario names a mesh file; scaling its nodes after the checkpoint must be seen."""
+    import meshio
+
+    from emcontact.mesh import generate
+    from emcontact.mesh.io import write_mesh
+
+    monkeypatch.chdir(tmp_path)
+    write_mesh(tmp_path / "ring.msh", generate.ring(4.0, 5.0, 24, 1, center=(6.0, -1.5)))
+    d = _impact_dict("mortar", end=0.3)
+    d["body"][1]["mesh"] = {"generator": "file", "path": "ring.msh", "dim": 2}
+    _copy_mid_run(d, tmp_path, every=10, at=25)
+    m = meshio.read(tmp_path / "ring.msh")
+    m.points *= 1.01
+    meshio.write(tmp_path / "ring.msh", m, file_format="gmsh22", binary=False)
+    assert main(["resume", "b", "--quiet"]) == 2
+    assert "differs from the checkpoint" in capsys.readouterr().err
+
+
+def test_a_reused_folder_loses_the_old_status_plots_and_checkpoint_at_start(
+    tmp_path: Path,
+) -> None:
+    scenario = load_scenario(_write(tmp_path / "s.toml", _impact_dict("mortar", end=0.2)))
+    out = tmp_path / "out"
+    assert simulate(scenario, out, checkpoint_every=5).completed
+    assert (out / "status.txt").is_file() and (out / "checkpoint").is_dir()
+    seen: list[bool] = []
+
+    def look(p: Progress) -> None:
+        if p.step == 3:
+            stale = ("status.txt", "energy.png", "contact.png", "checkpoint")
+            seen.append(any((out / name).exists() for name in stale))
+
+    assert simulate(scenario, out, look).completed
+    assert seen == [False]
+
+
+def test_two_runs_cannot_share_a_folder(
+    tmp_path: Path, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    from emcontact.output import locked_folder
+
+    monkeypatch.chdir(tmp_path)
+    _write(tmp_path / "s.toml", _impact_dict("mortar", end=0.05))
+    with locked_folder(tmp_path / "busy"):  # another run holds the folder
+        assert main(["run", "s.toml", "--out", "busy", "--quiet"]) == 2
+        assert "in use by another emcontact run" in capsys.readouterr().err
+    assert main(["run", "s.toml", "--out", "busy", "--quiet"]) == 0
+
+
+def test_a_signal_during_the_final_plots_lets_them_finish(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """The signal guard stays up through the plots: a first Ctrl-C there does not cut them."""
+    import emcontact.output as output_module
+
+    plot = output_module.plot_energies
+
+    def interrupted_plot(*args, **kwargs):  # type: ignore[no-untyped-def]
+        os.kill(os.getpid(), signal.SIGINT)
+        return plot(*args, **kwargs)
+
+    monkeypatch.setattr(output_module, "plot_energies", interrupted_plot)
+    scenario = load_scenario(_write(tmp_path / "s.toml", _impact_dict("mortar", end=0.05)))
+    res = simulate(scenario, tmp_path / "out", catch_interrupt=True)
+    assert res.completed
+    for name in ("status.txt", "energy.png", "momentum.png", "contact.png"):
+        assert (tmp_path / "out" / name).is_file()

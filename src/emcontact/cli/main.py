@@ -16,6 +16,7 @@ from pathlib import Path
 
 from emcontact.api import resume, simulate
 from emcontact.errors import CheckpointError, EmcontactError, ScenarioError
+from emcontact.output import OutputLockedError
 from emcontact.scenario.build import build
 from emcontact.scenario.builtin import list_builtin
 from emcontact.scenario.load import load_scenario
@@ -145,9 +146,12 @@ def _cmd_run(args: argparse.Namespace) -> int:
     out = _output_folder(args.out, scenario.name)
     progress = None if args.quiet else _ProgressLine()
     t0 = time.perf_counter()
-    res = simulate(
-        scenario, out, progress, checkpoint_every=args.checkpoint_every, catch_interrupt=True
-    )
+    try:
+        res = simulate(
+            scenario, out, progress, checkpoint_every=args.checkpoint_every, catch_interrupt=True
+        )
+    except OutputLockedError as exc:
+        raise ScenarioError("--out", str(exc)) from None
     return _report(res, out, t0, progress)
 
 
@@ -155,11 +159,15 @@ def _cmd_resume(args: argparse.Namespace) -> int:
     out: Path = args.directory
     if not out.is_dir():
         raise ScenarioError("DIR", f"not a run folder (got {str(out)!r})")
+    try:
+        _output_folder(out, "")
+    except ScenarioError as exc:
+        raise ScenarioError("DIR", exc.message) from None
     progress = None if args.quiet else _ProgressLine()
     t0 = time.perf_counter()
     try:
         res = resume(out, progress, catch_interrupt=True)
-    except CheckpointError as exc:
+    except (CheckpointError, OutputLockedError) as exc:
         raise ScenarioError("DIR", f"cannot resume {str(out)!r}: {exc}") from None
     return _report(res, out, t0, progress)
 
@@ -207,6 +215,10 @@ def main(argv: Sequence[str] | None = None) -> int:
         return 2
     except EmcontactError as exc:
         print(f"emcontact: run failed: {exc}", file=sys.stderr)
+        return 1
+    except MemoryError:
+        print("emcontact: run failed: out of memory (outputs written so far are kept)",
+              file=sys.stderr)  # fmt: skip
         return 1
     except KeyboardInterrupt:
         print("emcontact: interrupted; outputs written so far are kept", file=sys.stderr)

@@ -86,6 +86,8 @@ class Checkpoint:
         checkpoint_every: The run's checkpoint cadence (a resumed run keeps it).
         solver_analysis: The matrix of the linear solver's current analysis (PARDISO's
             matching and scaling depend on its values; the resumed solver analyses it again).
+        model_sha256: Fingerprint of the model (reference mesh, cells, mass): a resume whose
+            rebuilt model differs (a mesh file changed) is refused.
     """
 
     state: State
@@ -96,6 +98,7 @@ class Checkpoint:
     scenario_sha256: str
     checkpoint_every: int = 0
     solver_analysis: sp.csr_matrix | None = None
+    model_sha256: str = ""
 
 
 def file_sha256(path: Path) -> str:
@@ -105,6 +108,17 @@ def file_sha256(path: Path) -> str:
         for chunk in iter(lambda: fh.read(1 << 20), b""):
             h.update(chunk)
     return h.hexdigest()
+
+
+def _sync_folder(folder: Path) -> None:
+    """Flush a folder to disk, so that the renames in it survive a power loss (POSIX)."""
+    if os.name != "posix":
+        return
+    fd = os.open(folder, os.O_RDONLY)
+    try:
+        os.fsync(fd)
+    finally:
+        os.close(fd)
 
 
 def _write_atomic(path: Path, data: bytes) -> None:
@@ -117,6 +131,7 @@ def _write_atomic(path: Path, data: bytes) -> None:
         os.replace(tmp, path)
     finally:
         tmp.unlink(missing_ok=True)
+    _sync_folder(path.parent)
 
 
 def write_checkpoint(run_dir: Path, ck: Checkpoint) -> Path:
@@ -150,6 +165,7 @@ def write_checkpoint(run_dir: Path, ck: Checkpoint) -> Path:
         os.replace(tmp, folder / npz_name)
     finally:
         tmp.unlink(missing_ok=True)
+    _sync_folder(folder)
     p = ck.position
     meta: dict[str, Any] = {
         "format": CHECKPOINT_FORMAT,
@@ -164,6 +180,7 @@ def write_checkpoint(run_dir: Path, ck: Checkpoint) -> Path:
         "pending_segmentation": list(p.pending_segmentation),
         "contact_blocks": len(ck.contact_memory),
         "checkpoint_every": ck.checkpoint_every,
+        "model_sha256": ck.model_sha256,
     }
     if p.control is not None:
         meta["control"] = {
@@ -185,6 +202,53 @@ def write_checkpoint(run_dir: Path, ck: Checkpoint) -> Path:
     return toml_path
 
 
+_MAX_CONTACT_BLOCKS = 256
+
+
+def _check_meta(meta: dict[str, Any], path: Path) -> None:
+    """Types and ranges of the metadata, so that a damaged file cannot pass as a checkpoint."""
+
+    def integer(name: str, low: int, high: int | None = None) -> int:
+        value = meta[name]
+        if not isinstance(value, int) or isinstance(value, bool):
+            raise CheckpointError(f"{path}: {name} must be an integer (got {value!r})")
+        if value < low or (high is not None and value > high):
+            raise CheckpointError(f"{path}: {name} = {value} is out of range")
+        return value
+
+    def real(name: str) -> float:
+        value = meta[name]
+        if not isinstance(value, int | float) or isinstance(value, bool):
+            raise CheckpointError(f"{path}: {name} must be a number (got {value!r})")
+        if not np.isfinite(value):
+            raise CheckpointError(f"{path}: {name} must be finite (got {value!r})")
+        return float(value)
+
+    step = integer("step", 0)
+    integer("history_rows", step + 1, step + 1)  # one row per accepted step, plus row 0
+    integer("nominal_steps", 0, step)
+    integer("contact_blocks", 0, _MAX_CONTACT_BLOCKS)
+    integer("checkpoint_every", 0)
+    if real("time") < 0.0:
+        raise CheckpointError(f"{path}: time must be >= 0 (got {meta['time']!r})")
+    real("work")
+    if not all(isinstance(t, int | float) and np.isfinite(t) for t in meta["pending_segmentation"]):
+        raise CheckpointError(f"{path}: pending_segmentation must be finite times")
+    if "control" in meta:
+        c = meta["control"]
+        ok = (
+            isinstance(c.get("step"), int | float)
+            and np.isfinite(c["step"])
+            and c["step"] > 0
+            and all(isinstance(c.get(k), int) and c[k] >= 0 for k in ("successes", "cuts"))
+        )
+        if not ok:
+            raise CheckpointError(f"{path}: damaged step control {c!r}")
+    for name in ("arrays_sha256", "scenario_sha256", "model_sha256"):
+        if not isinstance(meta[name], str):
+            raise CheckpointError(f"{path}: {name} must be a string")
+
+
 def has_checkpoint(run_dir: Path) -> bool:
     """Whether ``run_dir`` holds a checkpoint."""
     return (Path(run_dir) / CHECKPOINT_DIR / _TOML).is_file()
@@ -204,7 +268,7 @@ def read_checkpoint(run_dir: Path) -> Checkpoint:
         meta = tomllib.loads(toml_path.read_text(encoding="utf-8"))
     except (tomllib.TOMLDecodeError, UnicodeDecodeError) as exc:
         raise CheckpointError(f"{toml_path}: not a valid checkpoint file ({exc})") from None
-    if meta.get("format") != CHECKPOINT_FORMAT:
+    if meta.get("format") != CHECKPOINT_FORMAT or isinstance(meta.get("format"), bool):
         raise CheckpointError(
             f"{toml_path}: checkpoint format {meta.get('format')!r}, "
             f"this version reads {CHECKPOINT_FORMAT}"
@@ -221,6 +285,7 @@ def read_checkpoint(run_dir: Path) -> Checkpoint:
         for name in ("q", "v", "lam"):
             if state_kw[name] is None:
                 raise CheckpointError(f"{npz_path}: array state.{name} is missing")
+        _check_meta(meta, toml_path)
         state = State(step=int(meta["step"]), t=float(meta["time"]), **state_kw)
         memory = []
         for k in range(int(meta["contact_blocks"])):
@@ -262,6 +327,7 @@ def read_checkpoint(run_dir: Path) -> Checkpoint:
             str(meta["scenario_sha256"]),
             int(meta["checkpoint_every"]),
             analysis,
+            str(meta["model_sha256"]),
         )
     except (KeyError, TypeError, ValueError) as exc:
         raise CheckpointError(f"{toml_path}: damaged checkpoint ({exc!r})") from None

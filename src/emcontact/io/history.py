@@ -138,6 +138,8 @@ class HistoryWriter:
             self._file: TextIO | None = open(self.path, "w", encoding="utf-8", newline="\n")
             self._emit(header)
             return
+        if keep_rows < 0:
+            raise ValueError(f"keep_rows must be >= 0, got {keep_rows}")
         data = self.path.read_bytes()
         lines = data.split(b"\n")
         if lines[0].decode("utf-8", "replace") != header:
@@ -187,6 +189,12 @@ class HistoryWriter:
                 f"columns are {', '.join(self.columns)}"
             )
         self._emit(",".join(_format_value(name, row[name]) for name in self.columns))
+
+    def sync(self) -> None:
+        """Force the rows written so far onto the disk (fsync)."""
+        if self._file is not None:
+            self._file.flush()
+            os.fsync(self._file.fileno())
 
     def close(self) -> None:
         """Close the file (idempotent)."""

@@ -38,6 +38,7 @@ from emcontact.mesh.mesh import Mesh
 from emcontact.mesh.topology import boundary_facets
 from emcontact.model import BodyModel, ContactBlock, Model
 from emcontact.scenario.schema import (
+    MAX_CELLS_PER_BODY,
     BodySpec,
     BoxMeshSpec,
     ContactMethod,
@@ -86,9 +87,16 @@ def build_mesh(spec: MeshSpec, key: str) -> Mesh:
             )  # fmt: skip
         if isinstance(spec, FileMeshSpec):
             try:
-                return read_mesh(spec.path)
+                mesh = read_mesh(spec.path)
             except MeshError as exc:  # a bad file is an input error of the path key
                 raise ScenarioError(f"{key}.path", str(exc)) from exc
+            if mesh.n_cells > MAX_CELLS_PER_BODY:
+                raise ScenarioError(
+                    f"{key}.path",
+                    f"{spec.path.name} has {mesh.n_cells} cells, more than the limit of "
+                    f"{MAX_CELLS_PER_BODY} cells per body",
+                )
+            return mesh
     except MeshError as exc:
         raise ScenarioError(key, str(exc)) from exc
     raise ScenarioError(key, f"unsupported mesh spec {type(spec).__name__}")
@@ -221,6 +229,13 @@ def build_model(scenario: Scenario) -> Model:
     dim = scenario.dim
     lumped = scenario.simulation.mass is MassKind.LUMPED
     meshes = [build_mesh(b.mesh, f"body[{i}].mesh") for i, b in enumerate(scenario.bodies)]
+    total = sum(m.n_cells for m in meshes)
+    if total > MAX_CELLS_PER_BODY:
+        raise ScenarioError(
+            "body",
+            f"the bodies have {total} cells together, more than the limit of "
+            f"{MAX_CELLS_PER_BODY} (got {len(meshes)} bodies)",
+        )
     for i, (body_spec, mesh) in enumerate(zip(scenario.bodies, meshes, strict=True)):
         if mesh.dim != body_spec.dim:
             raise ScenarioError(

@@ -25,9 +25,10 @@ from typing import Any, TypeVar
 
 from emcontact.errors import ScenarioError
 
-#: Upper limit on the number of cells of one generated body (a guard against typos such as
-#: ``cells_around = 3200000``).
-MAX_CELLS_PER_BODY = 2_000_000
+#: Upper limit on the number of cells of one body, and of all bodies together (a guard against
+#: typos such as ``cells_around = 3200000``, and a bound on the memory that building a model
+#: takes: about 1.2 GB for 200 000 hex8 cells).
+MAX_CELLS_PER_BODY = 250_000
 
 _NAME_RE = re.compile(r"[A-Za-z0-9_-]+")
 
@@ -1091,6 +1092,14 @@ class Scenario:
                     " all bodies must have the same dimension",
                     body.mesh.generator.value,
                 )
+        total = sum(getattr(b.mesh, "n_cells", 0) for b in bodies)
+        if total > MAX_CELLS_PER_BODY:
+            raise bad_value(
+                "body",
+                f"the bodies have {total} cells together, more than the limit of "
+                f"{MAX_CELLS_PER_BODY}",
+                f"{len(bodies)} bodies",
+            )
         _set(self, "bodies", tuple(bodies))
         by_name = {b.name: b for b in bodies}
         _set(self, "contacts", _check_contacts(self.contacts, by_name, bodies[0].dim))

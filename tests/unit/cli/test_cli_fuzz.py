@@ -24,6 +24,7 @@ import subprocess
 import sys
 import time
 import traceback
+import tracemalloc
 from collections.abc import Callable, Iterator
 from dataclasses import dataclass
 from pathlib import Path
@@ -46,7 +47,7 @@ MAX_LINE = 2000
 #: Seconds one in-process case may take (validation only; nothing is simulated).
 MAX_SECONDS = 5.0
 #: Growth of the peak resident memory one in-process case may cause.
-MAX_RSS_GROWTH_BYTES = 512 << 20
+MAX_ALLOCATED_BYTES = 512 << 20
 #: Address-space limit of the subprocess cases.
 SUBPROCESS_AS_BYTES = 2 << 30
 
@@ -252,6 +253,11 @@ HAND: list[Hostile] = [
             edit=put(G, TORUS)),
     Hostile("set_box_cells_1e5_cubed", "body[0].mesh.cells", ("exceed the limit",),
             source="free_flight_3d", overrides=("body.block.mesh.cells=[100000,100000,100000]",)),
+    Hostile("box_cells_125_cubed", "body[0].mesh.cells", ("1953125 cells exceed",),
+            base="free_flight_3d", edit=put(f"{G}/cells", [125, 125, 125])),
+    Hostile("total_cells_two_rings", "body", ("300000 cells together", "(got '2 bodies')"),
+            base="rings",
+            edit=lambda d: [b["mesh"].update(cells_around=150000) for b in d["body"]] and None),
     Hostile("bodies_300", "body", ("at most 256 [[body]] tables", "(got 300)"),
             edit=lambda d: d.__setitem__("body", [d["body"][0]] * 300)),
     Hostile("contacts_300", "contact", ("at most 256 [[contact]] tables", "(got 300)"),
@@ -657,10 +663,6 @@ def run_main(argv: list[str], capsys: pytest.CaptureFixture[str]) -> tuple[int, 
     return status, out, err
 
 
-def peak_rss_bytes() -> int:
-    return resource.getrusage(resource.RUSAGE_SELF).ru_maxrss * 1024  # KiB on Linux
-
-
 # --------------------------------------------------------------------------------------------
 # Tests
 # --------------------------------------------------------------------------------------------
@@ -668,7 +670,7 @@ def peak_rss_bytes() -> int:
 
 def test_the_table_is_big_enough() -> None:
     assert len(HAND) >= 60
-    assert len(MUTATED) >= len(HAND) - 10
+    assert len(MUTATED) >= 100
     assert len(CASES_BY_ID) == len(CASES), "duplicate case ids"
 
 
@@ -687,14 +689,21 @@ def test_hostile_input(case: Hostile, folders: Folders, capsys: pytest.CaptureFi
     for command in case.commands:
         argv = argv_of(case, command, folders)
         before = snapshot(folders.cwd, folders.elsewhere)
-        rss0, t0 = peak_rss_bytes(), time.perf_counter()
-        status, out, err = run_main(argv, capsys)
-        elapsed = time.perf_counter() - t0
+        # tracemalloc sees every Python and NumPy allocation of this case alone (the process's
+        # peak resident size would be a high-water mark of all earlier tests)
+        tracemalloc.start()
+        t0 = time.perf_counter()
+        try:
+            status, out, err = run_main(argv, capsys)
+            elapsed = time.perf_counter() - t0
+            peak = tracemalloc.get_traced_memory()[1]
+        finally:
+            tracemalloc.stop()
         check_error(case, folders, status, err)
         assert "valid" not in out
         assert snapshot(folders.cwd, folders.elsewhere) == before, "something was written"
         assert elapsed < MAX_SECONDS, f"{command} took {elapsed:.1f} s"
-        assert peak_rss_bytes() - rss0 < MAX_RSS_GROWTH_BYTES
+        assert peak < MAX_ALLOCATED_BYTES, f"{command} allocated {peak / 2**20:.0f} MiB"
 
 
 def limit_address_space() -> None:
