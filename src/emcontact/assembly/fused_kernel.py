@@ -302,7 +302,7 @@ def assemble_cells(
         return
     _coloured_parallel(
         tiles.colour_ptr, tiles.tile_ptr, order, mode, model, lam, mu, cells, dNdX, wdV, ua, ub,
-        want_tangent, cell_dofs, indptr, offsets, f, data, status, scatter, get_num_threads(),
+        want_tangent, cell_dofs, indptr, offsets, f, data, status, scatter, 4 * get_num_threads(),
     )  # fmt: skip
 
 
