@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import hashlib
 from collections.abc import Callable
 from pathlib import Path
 
@@ -76,7 +77,8 @@ def resume(
 ) -> Results:
     """Continue a run from the last checkpoint in its output folder.
 
-    The scenario is the folder's ``scenario.toml`` (it must be unchanged since the checkpoint);
+    The scenario is the folder's ``scenario.toml`` (it must be unchanged since the checkpoint;
+    a deleted one is restored from the copy in the checkpoint);
     the run goes on with the same checkpoint cadence. The history rows after the checkpoint
     are those of an uninterrupted run, bit for bit.
 
@@ -89,6 +91,11 @@ def resume(
     with locked_folder(run_dir):
         ck = read_checkpoint(run_dir)
         scenario_path = run_dir / SCENARIO_FILE
+        if not scenario_path.exists() and ck.scenario_text:  # restore it from the checkpoint
+            text = ck.scenario_text.encode("utf-8")
+            if hashlib.sha256(text).hexdigest() != ck.scenario_sha256:
+                raise CheckpointError("the scenario stored in the checkpoint is damaged")
+            scenario_path.write_bytes(text)
         if not scenario_path.is_file():
             raise CheckpointError(f"{scenario_path} is missing")
         if file_sha256(scenario_path) != ck.scenario_sha256:

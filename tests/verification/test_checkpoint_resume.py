@@ -372,3 +372,14 @@ def test_a_signal_during_the_final_plots_lets_them_finish(
     assert res.completed
     for name in ("status.txt", "energy.png", "momentum.png", "contact.png"):
         assert (tmp_path / "out" / name).is_file()
+
+
+def test_the_checkpoint_carries_the_scenario(tmp_path: Path) -> None:
+    """A deleted scenario.toml is restored from the checkpoint's copy, checked by its digest."""
+    a, b = _copy_mid_run(_impact_dict("mortar", end=0.3), tmp_path, every=10, at=25)
+    meta = tomllib.loads((b / "checkpoint" / "checkpoint.toml").read_text())
+    assert meta["scenario"] == (b / "scenario.toml").read_text()
+    (b / "scenario.toml").unlink()
+    assert resume(b).completed
+    assert (a / "history.csv").read_bytes() == (b / "history.csv").read_bytes()
+    assert (a / "scenario.toml").read_bytes() == (b / "scenario.toml").read_bytes()

@@ -6,8 +6,8 @@ A checkpoint lives in ``<run folder>/checkpoint/`` as two files:
   active set, the contact blocks' step memory, the matrix of the linear solver's current
   analysis, the 2D snapshot frames), read back with ``allow_pickle=False``;
 * ``checkpoint.toml``: step, time, the loop position, the accumulated work, the step control,
-  the field files written so far, the number of history rows, the SHA-256 of the npz file and
-  of the run's ``scenario.toml``.
+  the field files written so far, the number of history rows, the SHA-256 of the npz file, of
+  the model and of the run's ``scenario.toml``, and the text of that scenario itself.
 
 Writing is write-then-rename: the npz goes to a temporary name and is renamed, then the TOML
 (the commit point) likewise; older npz files are removed afterwards. A process killed at any
@@ -88,6 +88,8 @@ class Checkpoint:
             matching and scaling depend on its values; the resumed solver analyses it again).
         model_sha256: Fingerprint of the model (reference mesh, cells, mass): a resume whose
             rebuilt model differs (a mesh file changed) is refused.
+        scenario_text: The run's ``scenario.toml`` (read back from the checkpoint; empty when
+            the run folder had none when the checkpoint was written).
     """
 
     state: State
@@ -99,6 +101,7 @@ class Checkpoint:
     checkpoint_every: int = 0
     solver_analysis: sp.csr_matrix | None = None
     model_sha256: str = ""
+    scenario_text: str = ""
 
 
 def file_sha256(path: Path) -> str:
@@ -182,6 +185,9 @@ def write_checkpoint(run_dir: Path, ck: Checkpoint) -> Path:
         "checkpoint_every": ck.checkpoint_every,
         "model_sha256": ck.model_sha256,
     }
+    scenario_file = Path(run_dir) / "scenario.toml"
+    if scenario_file.is_file():
+        meta["scenario"] = scenario_file.read_text(encoding="utf-8")
     if p.control is not None:
         meta["control"] = {
             "step": p.control.step,
@@ -328,6 +334,7 @@ def read_checkpoint(run_dir: Path) -> Checkpoint:
             int(meta["checkpoint_every"]),
             analysis,
             str(meta["model_sha256"]),
+            str(meta.get("scenario", "")),
         )
     except (KeyError, TypeError, ValueError) as exc:
         raise CheckpointError(f"{toml_path}: damaged checkpoint ({exc!r})") from None
