@@ -485,6 +485,13 @@ _PHASE_SOLVE: Final = 33
 _PHASE_RELEASE_ALL: Final = -1
 
 
+_PARDISO_MINIMUM_DEGREE_BELOW: Final = 5000
+"""Matrices with fewer rows are ordered by minimum degree, larger ones by METIS. Measured on
+``rings`` (about 400 unknowns, 742 analyses): 0.9 ms per analysis instead of 1.9 ms, all the
+solver's time 2.8 s instead of 3.2 s, 1 % more Newton iterations (other pivots), the same
+energy error (2.4e-13)."""
+
+
 def _pardiso_iparm() -> NDArray[np.int32]:
     """PARDISO control parameters for real non-symmetric saddle-point matrices (0-based)."""
     iparm = np.zeros(64, dtype=np.int32)
@@ -658,6 +665,8 @@ class PardisoSolver(_DirectSolverBase):
         ia = (A.indptr + 1).astype(np.int32)
         ja = (A.indices + 1).astype(np.int32)
         n = A.shape[0]
+        # minimum degree orders small matrices faster than METIS, with about the same fill
+        self._ps.iparm[1] = 0 if n < _PARDISO_MINIMUM_DEGREE_BELOW else 2
         dummy = np.zeros(n, dtype=np.float64)
         error = _pardiso_call(self._ps, _PHASE_ANALYSE, n, A.data, ia, ja, dummy, dummy.copy())
         if error != 0:
