@@ -62,20 +62,39 @@ class _Solution:
     work: float
 
 
-_CsrPlan = tuple[int, IntArray, IntArray, IntArray, NDArray[np.int32], NDArray[np.int32]]
-"""(size, triplet rows, triplet cols, CSR slot of each triplet, CSR indices, CSR indptr)."""
+_CsrPlan = tuple[int, IntArray, IntArray, IntArray, IntArray, NDArray[np.int32], NDArray[np.int32]]
+"""(size, extra triplet rows, extra triplet cols, CSR slot of each stiffness entry, CSR slot of
+each extra triplet, CSR indices, CSR indptr)."""
 
 
-def _csr_plan(size: int, rows: IntArray, cols: IntArray) -> _CsrPlan:
-    """Where each (row, col) triplet lands in the CSR storage of the summed matrix."""
-    key = rows.astype(np.int64) * size + cols
-    unique, slot = np.unique(key, return_inverse=True)
+def _csr_plan(
+    size: int, k_rows: IntArray, k_cols: IntArray, rows: IntArray, cols: IntArray
+) -> _CsrPlan:
+    """Where the stiffness entries and the extra triplets land in the CSR storage of their sum.
+
+    The stiffness entries are one per stored position of K (rows ascending, columns sorted in
+    each row), so their keys row * size + col are sorted already: only the few extra keys (the
+    constraint rows and contact tangents) are sorted and merged in, instead of sorting all.
+    """
+    k_keys = k_rows.astype(np.int64) * size + k_cols
+    x_keys = rows.astype(np.int64) * size + cols
+    x_unique = np.unique(x_keys)
+    n_k = k_keys.shape[0]
+    if n_k and np.all(k_keys[1:] > k_keys[:-1]):
+        pos = np.minimum(np.searchsorted(k_keys, x_unique), n_k - 1)
+        new = x_unique[k_keys[pos] != x_unique]
+        at = np.searchsorted(k_keys, new)
+        unique = np.insert(k_keys, at, new)
+        k_slot = np.arange(n_k) + np.cumsum(np.bincount(at, minlength=n_k + 1))[:n_k]
+    else:
+        unique = np.union1d(k_keys, x_unique)
+        k_slot = np.searchsorted(unique, k_keys)
+    x_slot = np.searchsorted(unique, x_keys)
     u_rows = unique // size
     indices = (unique - u_rows * size).astype(np.int32)
     indptr = np.zeros(size + 1, dtype=np.int32)
-    np.add.at(indptr, u_rows + 1, 1)
-    np.cumsum(indptr, out=indptr)
-    return (size, rows.copy(), cols.copy(), slot.reshape(-1).astype(np.int64), indices, indptr)
+    indptr[1:] = np.cumsum(np.bincount(u_rows, minlength=size))
+    return (size, rows.copy(), cols.copy(), k_slot, x_slot, indices, indptr)
 
 
 def _check_finite(state: State) -> None:
@@ -217,9 +236,10 @@ class Stepper:
         if not m and not Ts:  # the stiffness pattern itself: no triplets, no sorting
             values = linear_combination(w, K.data, co.c_mass, self._mass_data)
             return sp.csr_matrix((values, K.indices, K.indptr), shape=K.shape), 1.0
-        rows = [self._K_rows]
-        cols = [K.indices]
-        vals = [w * K.data + co.c_mass * self._mass_data]
+        k_vals = w * K.data + co.c_mass * self._mass_data
+        rows: list[IntArray] = []
+        cols: list[IntArray] = []
+        vals: list[FloatArray] = []
         for T in Ts:
             Tc = T.tocoo()
             rows.append(Tc.row)
@@ -227,7 +247,7 @@ class Stepper:
             vals.append(-w * Tc.data)
         scale = 1.0
         if m:
-            diag = vals[0][self._diag_pos]
+            diag = k_vals[self._diag_pos]
             scale = float(np.mean(np.abs(diag))) or 1.0
             offset = n
             for b in blocks:
@@ -248,18 +268,25 @@ class Stepper:
                         vals.append(scale * v)
                 offset += int(b.rows.sum()) if b.rows is not None else b.F.shape[0]
         size = n + m
-        r_all, c_all, v_all = np.concatenate(rows), np.concatenate(cols), np.concatenate(vals)
+        empty = np.zeros(0, dtype=np.int64)
+        r_x = np.concatenate(rows) if rows else empty
+        c_x = np.concatenate(cols) if cols else empty
+        v_x = np.concatenate(vals) if vals else np.zeros(0)
         plan = self._csr_plan
         if (
             plan is None
             or plan[0] != size
-            or not (np.array_equal(plan[1], r_all) and np.array_equal(plan[2], c_all))
+            or not (np.array_equal(plan[1], r_x) and np.array_equal(plan[2], c_x))
         ):
-            plan = _csr_plan(size, r_all, c_all)
+            plan = _csr_plan(size, self._K_rows, K.indices, r_x, c_x)
             self._csr_plan = plan
-        _, _, _, slot, indices, indptr = plan
-        data = np.bincount(slot, weights=v_all, minlength=indices.shape[0])
-        return sp.csr_matrix((data, indices, indptr), shape=(size, size)), scale
+        _, _, _, k_slot, x_slot, indices, indptr = plan
+        data = np.zeros(indices.shape[0])
+        data[k_slot] = k_vals
+        np.add.at(data, x_slot, v_x)  # in triplet order, after the stiffness value
+        A = sp.csr_matrix((data, indices, indptr), shape=(size, size))
+        A.has_canonical_format = True  # sorted, unique by construction
+        return A, scale
 
     def force_term(self, state: State, q1: FloatArray, lam: FloatArray, t: float,
                    lam_c: FloatArray | None = None) -> FloatArray:  # fmt: skip

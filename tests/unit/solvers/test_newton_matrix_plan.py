@@ -1,0 +1,44 @@
+"""The CSR plan of the Newton matrix (stiffness storage plus extra triplets) against a plain
+COO sum, the brute-force twin: same pattern, same values, duplicates summed in order."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import scipy.sparse as sp
+
+from emcontact.integrators.stepper import _csr_plan
+
+
+@pytest.mark.parametrize("seed", range(5))
+def test_plan_matches_a_coo_sum(seed: int) -> None:
+    rng = np.random.default_rng(seed)
+    n, size = 40, 55  # 40 dofs, 15 constraint rows
+    K = sp.random(n, n, density=0.2, random_state=seed, format="csr") + sp.eye(n, format="csr")
+    K = sp.csr_matrix(K)
+    K.sum_duplicates()
+    k_rows = np.repeat(np.arange(n), np.diff(K.indptr))
+    m = 300  # extra triplets: some inside K's pattern, some new, some repeated
+    rows = rng.integers(0, size, m)
+    cols = rng.integers(0, size, m)
+    rows[:50], cols[:50] = k_rows[:50], K.indices[:50]
+    rows[50:80], cols[50:80] = rows[80:110], cols[80:110]
+    vals = rng.standard_normal(m)
+
+    _, _, _, k_slot, x_slot, indices, indptr = _csr_plan(size, k_rows, K.indices, rows, cols)
+    data = np.zeros(indices.shape[0])
+    data[k_slot] = K.data
+    np.add.at(data, x_slot, vals)
+    A = sp.csr_matrix((data, indices, indptr), shape=(size, size))
+
+    ref = sp.coo_matrix(
+        (np.concatenate([K.data, vals]),
+         (np.concatenate([k_rows, rows]), np.concatenate([K.indices, cols]))),
+        shape=(size, size),
+    ).tocsr()  # fmt: skip
+    ref.sum_duplicates()
+    assert np.array_equal(A.indptr, ref.indptr) and np.array_equal(A.indices, ref.indices)
+    assert np.allclose(A.data, ref.data, rtol=1e-15, atol=1e-15)
+    assert np.all(
+        np.diff(indices.astype(np.int64) + size * np.repeat(np.arange(size), np.diff(indptr))) > 0
+    )
