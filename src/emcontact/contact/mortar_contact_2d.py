@@ -109,7 +109,7 @@ class MortarContact2D(WeightedGapRows):
 
     def begin_step(self, q_n: FloatArray, q_guess: FloatArray) -> None:
         """Candidate pairs from the boxes of both configurations, inflated by the margin."""
-        self._set_pairs(self._candidates(q_n, q_guess, self._margin))
+        self._set_pairs(self._define_step(q_n, q_guess))
         x = q_n.reshape(-1, 2)
         half = 0.5 * np.linalg.norm(x[self._s[:, 1]] - x[self._s[:, 0]], axis=1)
         self._tributary = rows_sum(

@@ -104,7 +104,7 @@ class MortarContact3D(WeightedGapRows):
         if q_n is not self._hessian_qn:  # a new step (not a redefinition of this one)
             self._hessians = {}
             self._hessian_qn = q_n
-        self._set_pairs(self._candidates(q_n, q_guess, self._margin))
+        self._set_pairs(self._define_step(q_n, q_guess))
         quarter = 0.25 * face_areas(q_n.reshape(-1, 3), self._s)
         self._tributary = rows_sum(
             np.repeat(quarter[:, None], 4, axis=1), self._row_of[self._s], self.n_rows

@@ -121,6 +121,15 @@ class WeightedGapRows(SurfaceRows):
     _s: IntArray  # nonmortar facets
     _m: IntArray  # mortar facets
     _pairs: IntArray  # the step's (nonmortar facet, mortar facet) pairs
+    _margin: float  # inflation of the nonmortar boxes in the step's candidate search
+    _guess: FloatArray | None = None  # the second configuration of that search
+
+    def _define_step(self, q_n: FloatArray, q_guess: FloatArray) -> IntArray:
+        """The step's candidate pairs over q_n and q_guess (kept for :meth:`covers`)."""
+        self._guess = np.array(q_guess, dtype=np.float64)
+        if not hasattr(self, "_surface_nodes"):
+            self._surface_nodes = np.unique(np.concatenate([self._s.ravel(), self._m.ravel()]))
+        return self._candidates(q_n, q_guess, self._margin)
 
     def _candidates(self, q_a: FloatArray, q_b: FloatArray | None, margin: float) -> IntArray:
         """Broad-phase pairs of the facet boxes over one or two configurations."""
@@ -132,7 +141,17 @@ class WeightedGapRows(SurfaceRows):
         )  # fmt: skip
 
     def covers(self, q_1: FloatArray) -> bool:
-        """True if every pair whose boxes touch at q_1 is among the step's candidates."""
+        """True if every pair whose boxes touch at q_1 is among the step's candidates.
+
+        Without a search when no surface node has moved by half the margin from the guess the
+        candidates were found at: then every box at q_1 lies within its box there inflated by
+        less than margin / 2, so two boxes that touch at q_1 were candidates already.
+        """
+        if self._guess is not None:
+            nodes = self._surface_nodes
+            moved = q_1.reshape(-1, self._dim)[nodes] - self._guess.reshape(-1, self._dim)[nodes]
+            if 2.0 * float(np.abs(moved).max(initial=0.0)) < self._margin:
+                return True
         now = self._candidates(q_1, None, 0.0)
         if now.shape[0] == 0:
             return True

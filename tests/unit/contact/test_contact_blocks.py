@@ -89,3 +89,34 @@ def test_block_force_tangent_matches_finite_differences(method, mode, rng) -> No
         fm = c.force_matrix(q_n, q_1 - e, mode).T @ lam
         fd = (fp - fm) / (2 * h)
         assert np.abs(fd - T[:, j]).max() <= 1e-5 * np.abs(T).max()
+
+
+def _covers_by_search(c, q_1) -> bool:
+    """The brute-force twin of ``covers``: always search the boxes at q_1."""
+    guess = c._guess
+    c._guess = None
+    try:
+        return bool(c.covers(q_1))
+    finally:
+        c._guess = guess
+
+
+@pytest.mark.parametrize("seed", range(20))
+def test_mortar_covers_shortcut_agrees_with_the_search(seed: int) -> None:
+    """covers() skips the search when no surface node moved by margin / 2 from the step's
+    guess; on random moves below, near and above that bound it must give what the search
+    gives whenever it skips it (and never claim coverage the search would deny)."""
+    rng = np.random.default_rng(seed)
+    model, c = _blocks("mortar")
+    X = model.reference.ravel()
+    q_n = X + 0.02 * rng.standard_normal(X.size)
+    q_g = q_n + 0.05 * rng.standard_normal(X.size)
+    c.begin_step(q_n, q_g)
+    for scale in (0.05, 0.3, 0.49, 0.51, 1.0, 3.0):
+        d = rng.uniform(-1.0, 1.0, X.size)
+        q_1 = q_g + scale * c._margin * d / np.abs(d).max()
+        fast = c.covers(q_1)
+        full = _covers_by_search(c, q_1)
+        if scale < 0.5:
+            assert fast  # the shortcut applies below half the margin ...
+        assert fast == full  # ... and agrees with the search there and everywhere else
