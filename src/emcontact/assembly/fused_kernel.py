@@ -28,18 +28,8 @@ from numba import get_num_threads, njit, prange
 
 from emcontact._typing import FloatArray, IntArray
 from emcontact.assembly.colouring import TileColouring
+from emcontact.assembly.internal_force import _det, _right_cauchy_green
 from emcontact.materials.base import WORK_SLOTS, algorithmic_stress_work, stress_tangent_work
-
-
-@njit(cache=True, inline="always")
-def _det(F):  # type: ignore[no-untyped-def]
-    if F.shape[0] == 2:
-        return F[0, 0] * F[1, 1] - F[0, 1] * F[1, 0]
-    return (
-        F[0, 0] * (F[1, 1] * F[2, 2] - F[1, 2] * F[2, 1])
-        - F[0, 1] * (F[1, 0] * F[2, 2] - F[1, 2] * F[2, 0])
-        + F[0, 2] * (F[1, 0] * F[2, 1] - F[1, 1] * F[2, 0])
-    )
 
 
 @njit(cache=True, inline="always")
@@ -51,16 +41,6 @@ def _gradient(dim, nen, ue, dNt, F):  # type: ignore[no-untyped-def]
             for a in range(1, nen):
                 s += ue[i, a] * dNt[J, a]
             F[i, J] = s
-
-
-@njit(cache=True, inline="always")
-def _cauchy_green(dim, F, C):  # type: ignore[no-untyped-def]
-    for I in range(dim):
-        for J in range(dim):
-            s = 0.0
-            for k in range(dim):
-                s += F[k, I] * F[k, J]
-            C[I, J] = s
 
 
 @njit(cache=True, inline="always")
@@ -114,7 +94,7 @@ def _cells_impl(  # type: ignore[no-untyped-def]
                 st = 1
                 break
             if mode == 0:
-                _cauchy_green(dim, Fb, Cb)
+                _right_cauchy_green(Fb, Cb)
                 st = stress_tangent_work(dim, model, lam, mu, Cb, want_tangent, S, D, work)
                 Ff[:] = Fb
                 geo = 1.0
@@ -129,12 +109,12 @@ def _cells_impl(  # type: ignore[no-untyped-def]
                     if _det(Ff) <= 0.0:
                         st = 1
                         break
-                    _cauchy_green(dim, Ff, Cb)
+                    _right_cauchy_green(Ff, Cb)
                     st = stress_tangent_work(dim, model, lam, mu, Cb, want_tangent, S, D, work)
                     cfac = 0.5
                 else:
-                    _cauchy_green(dim, Fa, Ca)
-                    _cauchy_green(dim, Fb, Cb)
+                    _right_cauchy_green(Fa, Ca)
+                    _right_cauchy_green(Fb, Cb)
                     st = algorithmic_stress_work(
                         dim, model, lam, mu, Ca, Cb, want_tangent, S, D, work
                     )

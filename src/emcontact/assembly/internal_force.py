@@ -69,7 +69,7 @@ def _deformation_gradient(u, cell_nodes, dN, F):  # type: ignore[no-untyped-def]
                 F[i, J] += ui * dN[a, J]
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _right_cauchy_green(F, C):  # type: ignore[no-untyped-def]
     dim = F.shape[0]
     for I in range(dim):
@@ -80,7 +80,7 @@ def _right_cauchy_green(F, C):  # type: ignore[no-untyped-def]
             C[I, J] = s
 
 
-@njit(cache=True)
+@njit(cache=True, inline="always")
 def _det(F):  # type: ignore[no-untyped-def]
     if F.shape[0] == 2:
         return F[0, 0] * F[1, 1] - F[0, 1] * F[1, 0]
