@@ -46,84 +46,6 @@ def svk_energy_density(lam: float, mu: float, C: FloatArray) -> float:
     return 0.5 * lam * tr_E * tr_E + mu * E_dot_E
 
 
-@jit
-def _strain_to_stress(lam: float, mu: float, E_to_S: FloatArray) -> None:
-    """Overwrite a strain ``E`` (dim, dim) with ``S = lam (tr E) I + 2 mu E`` in place."""
-    dim = E_to_S.shape[0]
-    tr_E = 0.0
-    for i in range(dim):
-        tr_E += E_to_S[i, i]
-    for i in range(dim):
-        for j in range(dim):
-            E_to_S[i, j] *= 2.0 * mu
-        E_to_S[i, i] += lam * tr_E
-
-
-@jit
-def svk_pk2_stress(lam: float, mu: float, C: FloatArray, S_out: FloatArray) -> int:
-    """Write ``S = lam (tr E) I + 2 mu E`` into ``S_out`` (dim, dim); return 0."""
-    dim = C.shape[0]
-    for i in range(dim):
-        for j in range(dim):
-            S_out[i, j] = 0.5 * (C[i, j] - 1.0) if i == j else 0.5 * C[i, j]
-    _strain_to_stress(lam, mu, S_out)
-    return 0
-
-
-@jit
-def svk_out_of_plane_stress(lam: float, mu: float, C: FloatArray) -> float:
-    """``S_33 = lam tr E + 2 mu E_33``; in plane strain (dim 2, ``E_33 = 0``) ``lam tr E``."""
-    dim = C.shape[0]
-    tr_E = 0.0
-    for i in range(dim):
-        tr_E += 0.5 * (C[i, i] - 1.0)
-    if dim == 2:
-        return lam * tr_E
-    S33: float = lam * tr_E + mu * (C[2, 2] - 1.0)
-    return S33
-
-
-@jit
-def svk_material_tangent(lam: float, mu: float, C: FloatArray, D_out: FloatArray) -> int:
-    """Write ``D = dS/dC = (lam I (x) I + 2 mu Isym)/2`` into ``D_out`` (dim,)*4; return 0."""
-    dim = C.shape[0]
-    for i in range(dim):
-        for j in range(dim):
-            for k in range(dim):
-                for l in range(dim):
-                    value = 0.0
-                    if i == j and k == l:
-                        value += 0.5 * lam
-                    if i == k and j == l:
-                        value += 0.5 * mu
-                    if i == l and j == k:
-                        value += 0.5 * mu
-                    D_out[i, j, k, l] = value
-    return 0
-
-
-@jit
-def svk_algorithmic_stress(
-    lam: float, mu: float, Ca: FloatArray, Cb: FloatArray, S_out: FloatArray, D_out: FloatArray
-) -> int:
-    """Simo-Tarnow stress ``S(E_avg)`` into ``S_out`` and ``dS_algo/dCb = D/2`` into ``D_out``."""
-    dim = Ca.shape[0]
-    for i in range(dim):
-        for j in range(dim):
-            if i == j:
-                S_out[i, j] = 0.25 * ((Ca[i, j] - 1.0) + (Cb[i, j] - 1.0))
-            else:
-                S_out[i, j] = 0.25 * (Ca[i, j] + Cb[i, j])
-    _strain_to_stress(lam, mu, S_out)
-    svk_material_tangent(lam, mu, Cb, D_out)
-    for i in range(dim):
-        for j in range(dim):
-            for k in range(dim):
-                for l in range(dim):
-                    D_out[i, j, k, l] *= 0.5
-    return 0
-
-
 @jit_inline
 def _fill_tangent(dim: int, lam: float, mu: float, scale: float, D_out: FloatArray) -> None:
     """``D_out = scale (lam I (x) I + 2 mu Isym)/2``."""
@@ -151,6 +73,54 @@ def _stress_of_strain(dim: int, lam: float, mu: float, E: FloatArray, S_out: Flo
         for j in range(dim):
             S_out[i, j] = 2.0 * mu * E[i, j]
         S_out[i, i] += lam * tr_E
+
+
+@jit
+def svk_pk2_stress(lam: float, mu: float, C: FloatArray, S_out: FloatArray) -> int:
+    """Write ``S = lam (tr E) I + 2 mu E`` into ``S_out`` (dim, dim); return 0."""
+    dim = C.shape[0]
+    for i in range(dim):
+        for j in range(dim):
+            S_out[i, j] = 0.5 * (C[i, j] - 1.0) if i == j else 0.5 * C[i, j]
+    _stress_of_strain(dim, lam, mu, S_out, S_out)
+    return 0
+
+
+@jit
+def svk_out_of_plane_stress(lam: float, mu: float, C: FloatArray) -> float:
+    """``S_33 = lam tr E + 2 mu E_33``; in plane strain (dim 2, ``E_33 = 0``) ``lam tr E``."""
+    dim = C.shape[0]
+    tr_E = 0.0
+    for i in range(dim):
+        tr_E += 0.5 * (C[i, i] - 1.0)
+    if dim == 2:
+        return lam * tr_E
+    S33: float = lam * tr_E + mu * (C[2, 2] - 1.0)
+    return S33
+
+
+@jit
+def svk_material_tangent(lam: float, mu: float, C: FloatArray, D_out: FloatArray) -> int:
+    """Write ``D = dS/dC = (lam I (x) I + 2 mu Isym)/2`` into ``D_out`` (dim,)*4; return 0."""
+    _fill_tangent(C.shape[0], lam, mu, 1.0, D_out)
+    return 0
+
+
+@jit
+def svk_algorithmic_stress(
+    lam: float, mu: float, Ca: FloatArray, Cb: FloatArray, S_out: FloatArray, D_out: FloatArray
+) -> int:
+    """Simo-Tarnow stress ``S(E_avg)`` into ``S_out`` and ``dS_algo/dCb = D/2`` into ``D_out``."""
+    dim = Ca.shape[0]
+    for i in range(dim):
+        for j in range(dim):
+            if i == j:
+                S_out[i, j] = 0.25 * ((Ca[i, j] - 1.0) + (Cb[i, j] - 1.0))
+            else:
+                S_out[i, j] = 0.25 * (Ca[i, j] + Cb[i, j])
+    _stress_of_strain(dim, lam, mu, S_out, S_out)
+    _fill_tangent(dim, lam, mu, 0.5, D_out)
+    return 0
 
 
 @jit
