@@ -7,6 +7,7 @@ from typing import Any
 import numpy as np
 import pytest
 
+from emcontact.scenario.build import build_model
 from emcontact.scenario.load import scenario_from_dict
 from emcontact.scenario.schema import Scenario
 
@@ -61,6 +62,22 @@ def block_3d(
             }],
         }
     )  # fmt: skip
+
+
+def block_model(dim: int, material: str, cells: list[int]) -> Any:
+    """The model of one 2 x 1 (x 1) block of ``cells`` quad4 or hex8 cells, E = 10, nu = 0.3."""
+    if dim == 2:
+        mesh = {"generator": "rectangle", "origin": [0.0, 0.0], "size": [2.0, 1.0], "cells": cells}
+    else:
+        mesh = {"generator": "box", "origin": [0.0, 0.0, 0.0], "size": [2.0, 1.0, 1.0],
+                "cells": cells}  # fmt: skip
+    sc = scenario_from_dict({
+        "simulation": {"time_step": 0.1, "end_time": 1.0},
+        "body": [{"name": "b", "mesh": mesh,
+                  "material": {"model": material, "youngs_modulus": 10.0, "poisson_ratio": 0.3,
+                               "density": 1.0}}],
+    })  # fmt: skip
+    return build_model(sc)
 
 
 def relative_drift(values: np.ndarray) -> float:

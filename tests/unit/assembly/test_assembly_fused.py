@@ -17,23 +17,11 @@ from emcontact.assembly.internal_force import (
 )
 from emcontact.assembly.sparsity import node_block_offsets
 from emcontact.assembly.system import InternalForceAssembler
-from emcontact.scenario.build import build_model
-from emcontact.scenario.load import scenario_from_dict
+from tests.conftest import block_model
 
 
 def _model(dim: int, material: str):
-    if dim == 2:
-        mesh = {"generator": "rectangle", "origin": [0.0, 0.0], "size": [2.0, 1.0], "cells": [7, 5]}
-    else:
-        mesh = {"generator": "box", "origin": [0.0, 0.0, 0.0], "size": [2.0, 1.0, 1.0],
-                "cells": [5, 3, 2]}  # fmt: skip
-    sc = scenario_from_dict({
-        "simulation": {"time_step": 0.1, "end_time": 1.0},
-        "body": [{"name": "b", "mesh": mesh,
-                  "material": {"model": material, "youngs_modulus": 10.0, "poisson_ratio": 0.3,
-                               "density": 1.0}}],
-    })  # fmt: skip
-    return build_model(sc)
+    return block_model(dim, material, [7, 5] if dim == 2 else [5, 3, 2])
 
 
 @pytest.mark.parametrize("tile", [1, 3, 64])

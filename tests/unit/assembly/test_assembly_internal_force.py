@@ -8,23 +8,11 @@ import pytest
 
 from emcontact.assembly.internal_force import ForceMode
 from emcontact.assembly.system import InternalForceAssembler
-from emcontact.scenario.build import build_model
-from emcontact.scenario.load import scenario_from_dict
+from tests.conftest import block_model
 
 
 def _model(dim: int, material: str):
-    if dim == 2:
-        mesh = {"generator": "rectangle", "origin": [0.0, 0.0], "size": [2.0, 1.0], "cells": [2, 2]}
-    else:
-        mesh = {"generator": "box", "origin": [0.0, 0.0, 0.0], "size": [2.0, 1.0, 1.0],
-                "cells": [2, 1, 1]}  # fmt: skip
-    sc = scenario_from_dict({
-        "simulation": {"time_step": 0.1, "end_time": 1.0},
-        "body": [{"name": "b", "mesh": mesh,
-                  "material": {"model": material, "youngs_modulus": 10.0, "poisson_ratio": 0.3,
-                               "density": 1.0}}],
-    })  # fmt: skip
-    return build_model(sc)
+    return block_model(dim, material, [2, 2] if dim == 2 else [2, 1, 1])
 
 
 def _distorted(model, rng, amp):
