@@ -171,18 +171,16 @@ class RunOutput:
                 f"{path}: row {n - 1} is not the checkpoint's step {ck.state.step} at "
                 f"t = {ck.state.t!r}"
             )
-        for _, name in ck.output.field_entries:
-            if Path(name).name != name or not (self.directory / name).is_file():
-                raise CheckpointError(f"field file {name!r} is missing from {self.directory}")
         try:
-            self._history = HistoryWriter(path, columns, keep_rows=n)
+            # the series checks its files before it rewrites the .pvd; the history is cut last
             self._vtk = VtkSeriesWriter(self.directory, "fields")
             self._vtk.restore(ck.output.field_entries)
+            self._history = HistoryWriter(path, columns, keep_rows=n)
         except (OSError, ValueError) as exc:
             raise CheckpointError(f"cannot resume the outputs in {self.directory}: {exc}") from None
         self._last_field_step = ck.output.last_field_step
         self._frames = [(t, np.asarray(x)) for t, x in ck.output.frames]
-        return [{name: float(kept[name][i]) for name in columns} for i in range(ck.history_rows)]
+        return [{name: float(kept[name][i]) for name in columns} for i in range(n)]
 
     def sync(self) -> None:
         """Force the history rows written so far onto the disk (before a checkpoint)."""
