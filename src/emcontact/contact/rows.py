@@ -5,6 +5,7 @@ The rows are evaluated on per-pair local coordinates that the block fixes for ea
 
 from __future__ import annotations
 
+import functools
 from collections.abc import Mapping
 
 import numpy as np
@@ -127,9 +128,12 @@ class WeightedGapRows(SurfaceRows):
     def _define_step(self, q_n: FloatArray, q_guess: FloatArray) -> IntArray:
         """The step's candidate pairs over q_n and q_guess (kept for :meth:`covers`)."""
         self._guess = np.array(q_guess, dtype=np.float64)
-        if not hasattr(self, "_surface_nodes"):
-            self._surface_nodes = np.unique(np.concatenate([self._s.ravel(), self._m.ravel()]))
         return self._candidates(q_n, q_guess, self._margin)
+
+    @functools.cached_property
+    def _surface_nodes(self) -> IntArray:
+        """Nodes of both surfaces (the facets are fixed, so this is computed once)."""
+        return np.unique(np.concatenate([self._s.ravel(), self._m.ravel()]))
 
     def _candidates(self, q_a: FloatArray, q_b: FloatArray | None, margin: float) -> IntArray:
         """Broad-phase pairs of the facet boxes over one or two configurations."""
