@@ -294,13 +294,13 @@ def element_forces(
     )
 
 
-@njit(cache=True, parallel=True)
-def cell_strain_energies(model, lam, mu, cells, dNdX, wdV, u, out):  # type: ignore[no-untyped-def]
-    """Per-cell stored energy int W(C) dV into ``out`` (n_cells,); NaN where det F <= 0."""
-    n_cells, n_qp, _, dim = dNdX.shape
-    for c in prange(n_cells):
-        F = np.empty((dim, dim))
-        C = np.empty((dim, dim))
+@njit(cache=True)
+def _strain_energies_range(c0, c1, model, lam, mu, cells, dNdX, wdV, u, out):  # type: ignore[no-untyped-def]
+    """Per-cell stored energy of the cells c0 .. c1 - 1 into ``out``."""
+    n_qp, _, dim = dNdX.shape[1:]
+    F = np.empty((dim, dim))
+    C = np.empty((dim, dim))
+    for c in range(c0, c1):
         e = 0.0
         for q in range(n_qp):
             _deformation_gradient(u, cells[c], dNdX[c, q], F)
@@ -310,6 +310,40 @@ def cell_strain_energies(model, lam, mu, cells, dNdX, wdV, u, out):  # type: ign
             _right_cauchy_green(F, C)
             e += wdV[c, q] * energy_density(model, lam, mu, C)
         out[c] = e
+
+
+@njit(cache=True, parallel=True)
+def _strain_energies_parallel(model, lam, mu, cells, dNdX, wdV, u, out, n_chunks):  # type: ignore[no-untyped-def]
+    n_cells = wdV.shape[0]
+    for chunk in prange(n_chunks):
+        _strain_energies_range(
+            chunk * n_cells // n_chunks, (chunk + 1) * n_cells // n_chunks,
+            model, lam, mu, cells, dNdX, wdV, u, out,
+        )  # fmt: skip
+
+
+def cell_strain_energies(
+    model: int,
+    lam: float,
+    mu: float,
+    cells: IntArray,
+    dNdX: FloatArray,
+    wdV: FloatArray,
+    u: FloatArray,
+    out: FloatArray,
+) -> None:
+    """Per-cell stored energy int W(C) dV into ``out`` (n_cells,); NaN where det F <= 0.
+
+    ``u``: nodal displacements, *shape* ``(n_nodes, dim)``. Bodies with fewer than
+    ``PARALLEL_MIN_CELLS`` cells are done on the calling thread (starting the threads would
+    cost more than the work); the values are the same either way.
+    """
+    n_cells = dNdX.shape[0]
+    if n_cells < PARALLEL_MIN_CELLS:
+        _strain_energies_range(0, n_cells, model, lam, mu, cells, dNdX, wdV, u, out)
+        return
+    n_chunks = max(1, min(n_cells, 4 * get_num_threads()))
+    _strain_energies_parallel(model, lam, mu, cells, dNdX, wdV, u, out, n_chunks)
 
 
 @njit(cache=True)

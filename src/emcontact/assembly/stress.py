@@ -8,22 +8,28 @@ the material.
 from __future__ import annotations
 
 import numpy as np
-from numba import njit, prange
+from numba import get_num_threads, njit, prange
 
 from emcontact._typing import FloatArray
-from emcontact.assembly.internal_force import _deformation_gradient, _det, _right_cauchy_green
+from emcontact.assembly.internal_force import (
+    PARALLEL_MIN_CELLS,
+    _deformation_gradient,
+    _det,
+    _right_cauchy_green,
+)
 from emcontact.materials.base import out_of_plane_pk2, pk2_stress
 from emcontact.model import BodyModel
 
 
-@njit(cache=True, parallel=True)
-def _cell_cauchy(model, lam, mu, cells, dNdX, wdV, u, out):  # type: ignore[no-untyped-def]
-    n_cells, n_qp, _, dim = dNdX.shape
-    for c in prange(n_cells):
-        F = np.empty((dim, dim))
-        C = np.empty((dim, dim))
-        S = np.empty((dim, dim))
-        acc = np.zeros((3, 3))
+@njit(cache=True)
+def _cell_cauchy(c0, c1, model, lam, mu, cells, dNdX, wdV, u, out):  # type: ignore[no-untyped-def]
+    n_qp, _, dim = dNdX.shape[1:]
+    F = np.empty((dim, dim))
+    C = np.empty((dim, dim))
+    S = np.empty((dim, dim))
+    acc = np.zeros((3, 3))
+    for c in range(c0, c1):
+        acc[:, :] = 0.0
         vol = 0.0
         for q in range(n_qp):
             _deformation_gradient(u, cells[c], dNdX[c, q], F)
@@ -49,6 +55,16 @@ def _cell_cauchy(model, lam, mu, cells, dNdX, wdV, u, out):  # type: ignore[no-u
                 out[c, i, j] = acc[i, j] / vol
 
 
+@njit(cache=True, parallel=True)
+def _cell_cauchy_parallel(model, lam, mu, cells, dNdX, wdV, u, out, n_chunks):  # type: ignore[no-untyped-def]
+    n_cells = wdV.shape[0]
+    for chunk in prange(n_chunks):
+        _cell_cauchy(
+            chunk * n_cells // n_chunks, (chunk + 1) * n_cells // n_chunks,
+            model, lam, mu, cells, dNdX, wdV, u, out,
+        )  # fmt: skip
+
+
 def cell_cauchy_stress(body: BodyModel, u: FloatArray) -> FloatArray:
     """Cell-averaged Cauchy stress of one body.
 
@@ -59,11 +75,16 @@ def cell_cauchy_stress(body: BodyModel, u: FloatArray) -> FloatArray:
     Returns:
         *Shape:* ``(n_cells, 3, 3)`` (plane-strain sigma_33 filled in 2D).
     """
-    out = np.empty((body.mesh.n_cells, 3, 3))
-    _cell_cauchy(
+    n_cells = body.mesh.n_cells
+    out = np.empty((n_cells, 3, 3))
+    args = (
         body.material_model, body.lame_lambda, body.shear_modulus, body.cells,
         body.geometry.dNdX, body.geometry.wdV, u, out,
     )  # fmt: skip
+    if n_cells < PARALLEL_MIN_CELLS:  # on the calling thread: starting threads costs more
+        _cell_cauchy(0, n_cells, *args)
+    else:
+        _cell_cauchy_parallel(*args, max(1, min(n_cells, 4 * get_num_threads())))
     return out
 
 

@@ -55,6 +55,7 @@ from emcontact.contact.pairs import (
     nts_pair_nodes,
 )
 from emcontact.contact.search import (
+    candidate_facet_pairs,
     candidate_segment_pairs,
     candidate_segment_pairs_brute_force,
 )
@@ -63,6 +64,7 @@ __all__ = [
     "DELTA_PI_RTOL",
     "TANGENT_REL_STEP",
     "TANGENT_SWITCH_RTOL",
+    "candidate_facet_pairs",
     "candidate_segment_pairs",
     "candidate_segment_pairs_brute_force",
     "closest_segment",

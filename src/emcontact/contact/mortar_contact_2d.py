@@ -126,25 +126,38 @@ class MortarContact2D(WeightedGapRows):
     def jacobian(
         self, q: FloatArray, t: float = 0.0, *, rows: BoolArray | None = None
     ) -> sp.spmatrix:
-        """G(q) = dPhi/dq. *Shape:* ``(n_rows, n_dofs)``."""
+        """G(q) = dPhi/dq. *Shape:* ``(n_rows, n_dofs)``.
+
+        With ``rows``, only the pairs of those rows are evaluated (the other rows may be
+        incomplete): the step needs the active rows only.
+        """
         if not self.has_pairs:
             return self._empty()
-        return self._rows_matrix(mortar_weighted_gap_gradient_2d(self._local(q)))
+        sub = self._subset(rows)
+        if sub is not None and sub.size == 0:
+            return self._empty()
+        return self._matrix(mortar_weighted_gap_gradient_2d(self._local_of(q, sub)), sub)
 
     def force_matrix(
         self, q_n: FloatArray, q_1: FloatArray, mode: ForceMode, *, rows: BoolArray | None = None
     ) -> sp.spmatrix:
-        """Discrete gradient (energy-momentum), G(q_{n+1/2}) (midpoint) or G(q_{n+1})."""
+        """Discrete gradient (energy-momentum), G(q_{n+1/2}) (midpoint) or G(q_{n+1}).
+
+        ``rows`` restricts the evaluation to the pairs of those rows, as in :meth:`jacobian`.
+        """
         if not self.has_pairs:
             return self._empty()
-        ln, l1 = self._local(q_n), self._local(q_1)
+        sub = self._subset(rows)
+        if sub is not None and sub.size == 0:
+            return self._empty()
+        ln, l1 = self._local_of(q_n, sub), self._local_of(q_1, sub)
         if mode is ForceMode.DISCRETE_GRADIENT:
             g = mortar_weighted_gap_discrete_gradient_2d(ln, l1)
         elif mode is ForceMode.MIDPOINT:
             g = mortar_weighted_gap_gradient_2d(0.5 * (ln + l1))
         else:
             g = mortar_weighted_gap_gradient_2d(l1)
-        return self._rows_matrix(g)
+        return self._matrix(g, sub)
 
     def force_tangent(
         self, q_n: FloatArray, q_1: FloatArray, lam: FloatArray, mode: ForceMode

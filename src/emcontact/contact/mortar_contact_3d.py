@@ -35,7 +35,7 @@ from emcontact.contact.mortar_gap_3d import (
     segmentation_polygons_3d,
 )
 from emcontact.contact.mortar_segments_3d import STATUS_NONCONVEX
-from emcontact.contact.pair_assembly import rows_matrix, rows_sum, square_matrix
+from emcontact.contact.pair_assembly import rows_sum, square_matrix
 from emcontact.contact.pairs import gather_pair_coordinates
 from emcontact.contact.projected_gradient import force_rows
 from emcontact.contact.rows import WeightedGapRows
@@ -145,23 +145,6 @@ class MortarContact3D(WeightedGapRows):
         if not self.has_pairs:
             return np.zeros(self.n_rows)
         return rows_sum(self._pair_values(self._local(q)), self._pair_rows, self.n_rows)
-
-    def _subset(self, rows: BoolArray | None) -> IntArray | None:
-        """Pairs with a row in ``rows`` (None: all pairs)."""
-        if rows is None:
-            return None
-        return np.flatnonzero(np.any(rows[self._pair_rows], axis=1))
-
-    def _local_of(self, q: FloatArray, pairs: IntArray | None) -> FloatArray:
-        """Coordinates of the pairs ``pairs`` (None: all). *Shape:* ``(n, 24)``."""
-        if pairs is None:
-            return self._local(q)
-        return gather_pair_coordinates(q.reshape(-1, 3), self._nodes[pairs])
-
-    def _matrix(self, g: FloatArray, pairs: IntArray | None) -> sp.spmatrix:
-        if pairs is None:
-            return self._rows_matrix(g)
-        return rows_matrix(g, self._pair_rows[pairs], self._dofs[pairs], self.n_rows, self._n_dofs)
 
     def jacobian(
         self, q: FloatArray, t: float = 0.0, *, rows: BoolArray | None = None

@@ -14,7 +14,7 @@ import scipy.sparse as sp
 from emcontact._typing import BoolArray, FloatArray, IntArray
 from emcontact.contact.pair_assembly import pair_dofs, rows_matrix
 from emcontact.contact.pairs import gather_pair_coordinates
-from emcontact.contact.search import candidate_segment_pairs
+from emcontact.contact.search import candidate_facet_pairs
 
 
 class SurfaceRows:
@@ -43,6 +43,7 @@ class SurfaceRows:
         self._nodes = np.empty((0, 2), dtype=np.int64)
         self._pair_rows = np.empty((0, 1), dtype=np.int64)
         self._dofs = np.empty((0, 4), dtype=np.int64)
+        self._row_index: tuple[np.ndarray, np.ndarray] | None = None
 
     def step_memory(self) -> dict[str, IntArray]:
         """Arrays that carry over from one step to the next (saved in checkpoints): none."""
@@ -69,6 +70,7 @@ class SurfaceRows:
         self._nodes = nodes
         self._pair_rows = pair_rows
         self._dofs = pair_dofs(nodes, self._dim)
+        self._row_index = None
 
     @property
     def label(self) -> str:
@@ -100,8 +102,39 @@ class SurfaceRows:
         return gather_pair_coordinates(q.reshape(-1, self._dim), self._nodes)
 
     def _rows_matrix(self, g: FloatArray) -> sp.spmatrix:
-        """Per-pair gradient rows ``(n_pairs, r, dim k)`` as a ``(n_rows, n_dofs)`` matrix."""
-        return rows_matrix(g, self._pair_rows, self._dofs, self.n_rows, self._n_dofs)
+        """Per-pair gradient rows ``(n_pairs, r, dim k)`` as a ``(n_rows, n_dofs)`` matrix.
+
+        The same matrix as :func:`emcontact.contact.pair_assembly.rows_matrix`; its row and
+        column indices depend on the step's pairs only, so they are formed once per pair set.
+        """
+        index = self._row_index
+        if index is None or index[0].size != g.size:
+            _, r, c = g.shape
+            dtype = (
+                np.int32 if max(self.n_rows, self._n_dofs) < np.iinfo(np.int32).max else np.int64
+            )
+            rows = np.repeat(self._pair_rows[:, :, None], c, axis=2).ravel().astype(dtype)
+            cols = np.repeat(self._dofs[:, None, :], r, axis=1).ravel().astype(dtype)
+            index = self._row_index = (rows, cols)
+        return sp.coo_matrix((g.ravel(), index), shape=(self.n_rows, self._n_dofs), copy=False)
+
+    def _subset(self, rows: BoolArray | None) -> IntArray | None:
+        """Pairs with a row in ``rows`` (None: all pairs)."""
+        if rows is None:
+            return None
+        return np.flatnonzero(np.any(rows[self._pair_rows], axis=1))
+
+    def _local_of(self, q: FloatArray, pairs: IntArray | None) -> FloatArray:
+        """Coordinates of the pairs ``pairs`` (None: all). *Shape:* ``(n, dim k)``."""
+        if pairs is None:
+            return self._local(q)
+        return gather_pair_coordinates(q.reshape(-1, self._dim), self._nodes[pairs])
+
+    def _matrix(self, g: FloatArray, pairs: IntArray | None) -> sp.spmatrix:
+        """Row blocks ``g`` of the pairs ``pairs`` (None: all) as a ``(n_rows, n_dofs)`` matrix."""
+        if pairs is None:
+            return self._rows_matrix(g)
+        return rows_matrix(g, self._pair_rows[pairs], self._dofs[pairs], self.n_rows, self._n_dofs)
 
     def _empty(self) -> sp.spmatrix:
         return sp.csr_matrix((self.n_rows, self._n_dofs))
@@ -137,12 +170,8 @@ class WeightedGapRows(SurfaceRows):
 
     def _candidates(self, q_a: FloatArray, q_b: FloatArray | None, margin: float) -> IntArray:
         """Broad-phase pairs of the facet boxes over one or two configurations."""
-        xa = q_a.reshape(-1, self._dim)
         xb = None if q_b is None else q_b.reshape(-1, self._dim)
-        return candidate_segment_pairs(
-            xa[self._s], xa[self._m], margin,
-            None if xb is None else xb[self._s], None if xb is None else xb[self._m],
-        )  # fmt: skip
+        return candidate_facet_pairs(q_a.reshape(-1, self._dim), self._s, self._m, margin, xb)
 
     def covers(self, q_1: FloatArray) -> bool:
         """True if every pair whose boxes touch at q_1 is among the step's candidates.

@@ -239,6 +239,135 @@ def candidate_segment_pairs(
     return out  # still sorted: keep_s and keep_m are increasing
 
 
+@numba.njit(cache=True)
+def _facet_boxes(
+    x: FloatArray, x_2: FloatArray, facets: IntArray, margin: float, two: bool
+) -> FloatArray:
+    """Boxes (n, 2D) of the facets' nodes over x (and x_2 if ``two``), inflated by margin."""
+    n, k = facets.shape
+    dim = x.shape[1]
+    boxes = np.empty((n, 2 * dim))
+    for f in range(n):
+        for d in range(dim):
+            lo = x[facets[f, 0], d]
+            hi = lo
+            for a in range(k):
+                v = x[facets[f, a], d]
+                lo = min(lo, v)
+                hi = max(hi, v)
+                if two:
+                    w = x_2[facets[f, a], d]
+                    lo = min(lo, w)
+                    hi = max(hi, w)
+            boxes[f, 2 * d] = lo - margin
+            boxes[f, 2 * d + 1] = hi + margin
+    return boxes
+
+
+@numba.njit(cache=True)
+def _meeting(boxes: FloatArray, other: FloatArray) -> IntArray:
+    """Indices of the boxes that meet the box around all ``other`` boxes (closed intervals)."""
+    dim = boxes.shape[1] // 2
+    hull = np.empty(2 * dim)
+    for d in range(dim):
+        hull[2 * d] = other[:, 2 * d].min()
+        hull[2 * d + 1] = other[:, 2 * d + 1].max()
+    keep = np.empty(boxes.shape[0], dtype=np.int64)
+    n = 0
+    for i in range(boxes.shape[0]):
+        if _overlap_except(boxes[i], hull, -1):
+            keep[n] = i
+            n += 1
+    return keep[:n]
+
+
+@numba.njit(cache=True)
+def _facet_pairs(
+    x: FloatArray, x_2: FloatArray, s: IntArray, m: IntArray, margin: float, two: bool
+) -> IntArray:
+    bs = _facet_boxes(x, x_2, s, margin, two)
+    bm = _facet_boxes(x, x_2, m, 0.0, two)
+    if bs.shape[0] == 0 or bm.shape[0] == 0:
+        return np.empty((0, 2), dtype=np.int64)
+    keep_s = _meeting(bs, bm)
+    keep_m = _meeting(bm, bs)
+    if keep_s.size == 0 or keep_m.size == 0:
+        return np.empty((0, 2), dtype=np.int64)
+    sub_s = bs[keep_s]
+    sub_m = bm[keep_m]
+    # sweep axis: largest spread of the box centres, ties to the lowest axis
+    dim = bs.shape[1] // 2
+    axis = 0
+    best = -1.0
+    for d in range(dim):
+        c_lo = np.inf
+        c_hi = -np.inf
+        for boxes in (sub_s, sub_m):
+            for i in range(boxes.shape[0]):
+                c = (boxes[i, 2 * d] + boxes[i, 2 * d + 1]) / 2.0
+                c_lo = min(c_lo, c)
+                c_hi = max(c_hi, c)
+        if c_hi - c_lo > best:
+            best = c_hi - c_lo
+            axis = d
+    local = _sweep(sub_s, sub_m, axis)
+    out = np.empty((local.shape[0], 2), dtype=np.int64)
+    for r in range(local.shape[0]):
+        out[r, 0] = keep_s[local[r, 0]]
+        out[r, 1] = keep_m[local[r, 1]]
+    return out
+
+
+def candidate_facet_pairs(
+    x: FloatArray,
+    nonmortar_facets: IntArray,
+    mortar_facets: IntArray,
+    margin: float,
+    x_2: FloatArray | None = None,
+) -> IntArray:
+    r""":func:`candidate_segment_pairs` of facets given by node ids, in one compiled pass.
+
+    The same pairs, in the same order, as
+    ``candidate_segment_pairs(x[s], x[m], margin, x_2[s], x_2[m])``, without forming the facet
+    point arrays (the broad phase runs once per step, where the array set-up of that function
+    costs more than the search on small surfaces).
+
+    Args:
+        x: Node coordinates. *Shape:* ``(n_nodes, D)``, ``D`` in {2, 3}.
+        nonmortar_facets: Nodes of each nonmortar entity. *Shape:* ``(n_s, k)``.
+        mortar_facets: Nodes of each mortar entity. *Shape:* ``(n_m, k')``.
+        margin: Inflation of the nonmortar boxes on every side (``>= 0``).
+        x_2: Optional second configuration of the nodes (same shape as ``x``).
+
+    Returns:
+        Rows ``(nonmortar index, mortar index)``, sorted lexicographically.
+        *Shape:* ``(n_pairs, 2)``, ``int64``.
+
+    Raises:
+        ValueError: On bad shapes or a negative margin.
+    """
+    if not margin >= 0.0:
+        raise ValueError(f"margin must be >= 0, got {margin}")
+    xa = np.ascontiguousarray(x, dtype=np.float64)
+    if xa.ndim != 2 or xa.shape[1] not in (2, 3):
+        raise ValueError(f"x must have shape (n_nodes, D) with D = 2 or 3, got {np.shape(x)}")
+    xb = xa if x_2 is None else np.ascontiguousarray(x_2, dtype=np.float64)
+    if xb.shape != xa.shape:
+        raise ValueError(f"x_2 must have the shape of x {xa.shape}, got {xb.shape}")
+    s = np.ascontiguousarray(nonmortar_facets, dtype=np.int64)
+    m = np.ascontiguousarray(mortar_facets, dtype=np.int64)
+    if s.ndim == 1:
+        s = s[:, None]
+    if m.ndim == 1:
+        m = m[:, None]
+    n = xa.shape[0]
+    for name, f in (("nonmortar_facets", s), ("mortar_facets", m)):
+        if f.ndim != 2 or f.shape[1] < 1 or (f.size and (f.min() < 0 or f.max() >= n)):
+            raise ValueError(f"{name} must have shape (n, k) with node ids in [0, {n})")
+    out: IntArray = _facet_pairs(xa, xb, s, m, float(margin), x_2 is not None)
+    return out
+
+
 def _hull(boxes: FloatArray) -> FloatArray:
     """The box around all boxes, *shape* ``(2 D,)``."""
     out = np.empty(boxes.shape[1])
@@ -291,4 +420,8 @@ def candidate_segment_pairs_brute_force(
     return out
 
 
-__all__ = ["candidate_segment_pairs", "candidate_segment_pairs_brute_force"]
+__all__ = [
+    "candidate_facet_pairs",
+    "candidate_segment_pairs",
+    "candidate_segment_pairs_brute_force",
+]

@@ -97,6 +97,19 @@ def _csr_plan(
     return (size, rows.copy(), cols.copy(), k_slot, x_slot, indices, indptr)
 
 
+def _transpose_times(F: sp.spmatrix, lam: FloatArray) -> FloatArray:
+    """F^T lam, for a COO matrix without forming the transpose (same sums, same order).
+
+    ``F^T @ lam`` of a COO matrix accumulates data[k] lam[row[k]] into column col[k] for
+    k = 0, 1, ...; ``np.bincount`` does the same additions in the same order, without the cost
+    of the transposed matrix object (which dominates for the small contact blocks).
+    """
+    if not isinstance(F, sp.coo_matrix):
+        return np.asarray(F.T @ lam)
+    out = np.bincount(F.col, weights=F.data * lam[F.row], minlength=F.shape[1])
+    return np.asarray(out, dtype=np.float64)
+
+
 def _check_finite(state: State) -> None:
     """Raise :class:`StepFailedError` if any array of ``state`` holds NaN or Inf."""
     for name in ("q", "v", "lam", "a", "r", "contact_lam"):
@@ -211,7 +224,7 @@ class Stepper:
             lk = lam_c[sl]
             need = act | (lk != 0.0)  # rows whose force or Jacobian row is used below
             F = c.force_matrix(q_n, q1, mode, rows=need)
-            f_k += F.T @ lk
+            f_k += _transpose_times(F, lk)
             phis.append(c.values(q1)[act])
             tols.append(c.tolerance(q1, rel)[act])  # rows in their own units (e.g. gap x length)
             if want_tangent:

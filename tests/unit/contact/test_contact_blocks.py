@@ -120,3 +120,24 @@ def test_mortar_covers_shortcut_agrees_with_the_search(seed: int) -> None:
         if scale < 0.5:
             assert fast  # the shortcut applies below half the margin ...
         assert fast == full  # ... and agrees with the search there and everywhere else
+
+
+@pytest.mark.parametrize("mode", list(ForceMode))
+@pytest.mark.parametrize("method", ["mortar", "node_to_segment"])
+def test_block_restricted_rows_equal_the_full_evaluation(method, mode, rng) -> None:
+    # with rows=..., the requested rows of G and F are complete and equal to the full matrices
+    # (bit for bit: the same pair values, summed in the same order); no rows at all is allowed
+    model, c = _blocks(method)
+    q_n, q_1 = _states(model, rng, 0.02)
+    c.begin_step(q_n, q_1)
+    G = c.jacobian(q_1).toarray()
+    F = c.force_matrix(q_n, q_1, mode).toarray()
+    touched = np.flatnonzero(np.abs(G).sum(axis=1))
+    assert touched.size >= 3
+    for pick in (touched[:1], touched[::2], np.zeros(0, dtype=np.int64)):
+        rows = np.zeros(c.n_rows, dtype=bool)
+        rows[pick] = True
+        Gr = c.jacobian(q_1, rows=rows).toarray()
+        Fr = c.force_matrix(q_n, q_1, mode, rows=rows).toarray()
+        np.testing.assert_array_equal(Gr[rows], G[rows])
+        np.testing.assert_array_equal(Fr[rows], F[rows])

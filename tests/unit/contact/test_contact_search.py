@@ -1,7 +1,11 @@
 import numpy as np
 import pytest
 
-from emcontact.contact import candidate_segment_pairs, candidate_segment_pairs_brute_force
+from emcontact.contact import (
+    candidate_facet_pairs,
+    candidate_segment_pairs,
+    candidate_segment_pairs_brute_force,
+)
 
 
 def _soup(rng: np.random.Generator, n: int, spread: tuple[float, float], size: float) -> np.ndarray:
@@ -272,3 +276,46 @@ def test_sweep_axis_is_largest_centre_spread_lowest_on_ties() -> None:
     assert axis((0.1, 3.0, 0.2)) == 1
     assert axis((0.0, 1.0, 1.0)) == 1
     assert axis((2.0, 2.0, 2.0)) == 0
+
+
+@pytest.mark.parametrize("seed", range(24))
+def test_facet_pairs_equal_point_array_search(seed: int) -> None:
+    # facets given by node ids over one shared node array (2D segments, 3D quads, NTS nodes),
+    # with and without a second configuration: the same pairs as the point-array search
+    rng = np.random.default_rng(500 + seed)
+    dim = 2 if seed % 2 == 0 else 3
+    shapes = ((2, 2), (3, 2), (1, 2)) if dim == 2 else ((4, 4), (1, 4), (4, 3))
+    k_s, k_m = shapes[seed % 3]
+    n_nodes = int(rng.integers(5, 120))
+    spread = np.array([1.0, 4.0, 0.5][:dim]) if seed % 4 == 1 else np.ones(dim)
+    x = rng.uniform(0.0, 1.0, (n_nodes, dim)) * spread
+    x2 = x + rng.normal(0.0, 0.05, x.shape)
+    s = rng.integers(0, n_nodes, (int(rng.integers(0, 40)), k_s))
+    m = rng.integers(0, n_nodes, (int(rng.integers(1, 40)), k_m))
+    margin = float(rng.choice([0.0, 0.02, 0.2]))
+    for second in (None, x2):
+        fast = candidate_facet_pairs(x, s if k_s > 1 else s[:, 0], m, margin, second)
+        ref = candidate_segment_pairs(
+            x[s], x[m], margin, None if second is None else second[s],
+            None if second is None else second[m],
+        )  # fmt: skip
+        brute = candidate_segment_pairs_brute_force(
+            x[s], x[m], margin, None if second is None else second[s],
+            None if second is None else second[m],
+        )  # fmt: skip
+        assert fast.dtype == np.int64 and fast.shape == ref.shape
+        np.testing.assert_array_equal(fast, ref)
+        np.testing.assert_array_equal(fast, brute)
+
+
+def test_facet_pairs_reject_bad_input() -> None:
+    x = np.zeros((4, 2))
+    seg = np.array([[0, 1]])
+    with pytest.raises(ValueError, match="margin"):
+        candidate_facet_pairs(x, seg, seg, -1.0)
+    with pytest.raises(ValueError, match="node ids"):
+        candidate_facet_pairs(x, np.array([[0, 4]]), seg, 0.0)
+    with pytest.raises(ValueError, match="x_2"):
+        candidate_facet_pairs(x, seg, seg, 0.0, np.zeros((3, 2)))
+    with pytest.raises(ValueError, match="shape"):
+        candidate_facet_pairs(np.zeros((4, 4)), seg, seg, 0.0)

@@ -1,5 +1,6 @@
 """The CSR plan of the Newton matrix (stiffness storage plus extra triplets) against a plain
-COO sum, the brute-force twin: same pattern, same values, duplicates summed in order."""
+COO sum, the brute-force twin: same pattern, same values, duplicates summed in order; and the
+transposed product of the contact blocks."""
 
 from __future__ import annotations
 
@@ -7,7 +8,7 @@ import numpy as np
 import pytest
 import scipy.sparse as sp
 
-from emcontact.integrators.stepper import _csr_plan
+from emcontact.integrators.stepper import _csr_plan, _transpose_times
 
 
 @pytest.mark.parametrize("seed", range(5))
@@ -42,3 +43,17 @@ def test_plan_matches_a_coo_sum(seed: int) -> None:
     assert np.all(
         np.diff(indices.astype(np.int64) + size * np.repeat(np.arange(size), np.diff(indptr))) > 0
     )
+
+
+def test_transpose_times_is_the_sparse_product_bit_for_bit() -> None:
+    # F^T lam of COO blocks (duplicates, empty rows) without the transposed matrix; other
+    # formats take the sparse product itself
+    rng = np.random.default_rng(11)
+    for _ in range(100):
+        nnz = int(rng.integers(0, 300))
+        r = rng.integers(0, 30, nnz)
+        c = rng.integers(0, 200, nnz)
+        F = sp.coo_matrix((rng.standard_normal(nnz), (r, c)), shape=(30, 200))
+        lam = rng.standard_normal(30) * (rng.random(30) < 0.5)
+        np.testing.assert_array_equal(_transpose_times(F, lam), F.T @ lam)
+        np.testing.assert_array_equal(_transpose_times(F.tocsr(), lam), F.tocsr().T @ lam)
