@@ -39,6 +39,22 @@ class UnilateralConstraint(Constraint, Protocol):
         """Force direction matrix; ``rows`` restricts it as in :meth:`jacobian`."""
         ...
 
+    def force_tangent(
+        self,
+        q_n: FloatArray,
+        q_1: FloatArray,
+        lam: FloatArray,
+        mode: ForceMode,
+        *,
+        rows: BoolArray | None = None,
+    ) -> sp.spmatrix | None:
+        """d(F^T lam)/dq_{n+1} (None where there is none).
+
+        With ``rows``, the blocks of those rows' pairs are present (zero where the multipliers
+        vanish), so that the pattern depends on ``rows`` only.
+        """
+        ...
+
     def begin_step(self, q_n: FloatArray, q_guess: FloatArray) -> None:
         """Fix the constraint function for the step t_n -> t_{n+1}."""
         ...

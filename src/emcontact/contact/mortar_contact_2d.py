@@ -27,7 +27,7 @@ from emcontact.contact.mortar_discrete_gradient_2d import (
 )
 from emcontact.contact.mortar_gap_2d import mortar_weighted_gap_2d, mortar_weighted_gap_gradient_2d
 from emcontact.contact.mortar_segments_2d import mortar_integrals_2d
-from emcontact.contact.pair_assembly import rows_sum, square_matrix
+from emcontact.contact.pair_assembly import rows_sum
 from emcontact.contact.pairs import gather_pair_coordinates, mortar_pair_nodes
 from emcontact.contact.rows import WeightedGapRows
 
@@ -160,13 +160,25 @@ class MortarContact2D(WeightedGapRows):
         return self._matrix(g, sub)
 
     def force_tangent(
-        self, q_n: FloatArray, q_1: FloatArray, lam: FloatArray, mode: ForceMode
+        self,
+        q_n: FloatArray,
+        q_1: FloatArray,
+        lam: FloatArray,
+        mode: ForceMode,
+        *,
+        rows: BoolArray | None = None,
     ) -> sp.spmatrix | None:
-        """d(F^T lam)/dq_{n+1} from per-pair finite differences (Newton matrix only)."""
-        if not self.has_pairs or not np.any(lam):
+        """d(F^T lam)/dq_{n+1} of the pairs whose rows carry a multiplier (Newton matrix only).
+
+        With ``rows``, the other pairs of those rows are included as zero blocks (the pattern
+        then depends on ``rows`` only).
+        """
+        if not self.has_pairs:
             return None
         lp = lam[self._pair_rows]
         loaded = np.flatnonzero(np.any(lp != 0.0, axis=1))  # pairs of rows that carry force
+        if loaded.size == 0:
+            return self._tangent_matrix(None, loaded, rows)
         lp = lp[loaded]
         nodes = self._nodes[loaded]
         x_n, x_1 = q_n.reshape(-1, 2), q_1.reshape(-1, 2)
@@ -177,7 +189,7 @@ class MortarContact2D(WeightedGapRows):
             k = 0.5 * fd_pair_tangent(mortar_weighted_gap_gradient_2d, 0.5 * (ln + l1), lp)
         else:
             k = fd_pair_tangent(mortar_weighted_gap_gradient_2d, l1, lp)
-        return square_matrix(k, self._dofs[loaded], self._n_dofs)
+        return self._tangent_matrix(k, loaded, rows)
 
     # -- UnilateralConstraint ---------------------------------------------------------------
     def weights(self, q: FloatArray) -> FloatArray:

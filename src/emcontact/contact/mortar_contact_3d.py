@@ -35,7 +35,7 @@ from emcontact.contact.mortar_gap_3d import (
     segmentation_polygons_3d,
 )
 from emcontact.contact.mortar_segments_3d import STATUS_NONCONVEX
-from emcontact.contact.pair_assembly import rows_sum, square_matrix
+from emcontact.contact.pair_assembly import rows_sum
 from emcontact.contact.pairs import gather_pair_coordinates
 from emcontact.contact.projected_gradient import force_rows
 from emcontact.contact.rows import WeightedGapRows
@@ -176,7 +176,13 @@ class MortarContact3D(WeightedGapRows):
         return self._matrix(g, sub)
 
     def force_tangent(
-        self, q_n: FloatArray, q_1: FloatArray, lam: FloatArray, mode: ForceMode
+        self,
+        q_n: FloatArray,
+        q_1: FloatArray,
+        lam: FloatArray,
+        mode: ForceMode,
+        *,
+        rows: BoolArray | None = None,
     ) -> sp.spmatrix | None:
         r"""d(F^T lam)/dq_{n+1} for the Newton matrix.
 
@@ -187,12 +193,16 @@ class MortarContact3D(WeightedGapRows):
         whose rows carry a multiplier are evaluated, and each pair's four second derivatives
         are kept for the rest of the step once computed (at the first iterate that loads the
         pair): the Newton matrix is then exact up to the drift of that iterate, which changes
-        the convergence rate of Newton only, never the converged step.
+        the convergence rate of Newton only, never the converged step. With ``rows``, the
+        other pairs of those rows are included as zero blocks (the pattern then depends on
+        ``rows`` only).
         """
-        if not self.has_pairs or not np.any(lam):
+        if not self.has_pairs:
             return None
         lp = lam[self._pair_rows]
         loaded = np.flatnonzero(np.any(lp != 0.0, axis=1))
+        if loaded.size == 0:
+            return self._tangent_matrix(None, loaded, rows)
         keys = self._pair_keys
         new = np.array([p for p in loaded if int(keys[p]) not in self._hessians], dtype=np.int64)
         if new.size:
@@ -209,7 +219,7 @@ class MortarContact3D(WeightedGapRows):
         factor = 1.0 if mode is ForceMode.ENDPOINT else 0.5
         hs = np.stack([self._hessians[int(keys[p])] for p in loaded])
         k = factor * np.einsum("pa,paij->pij", lp[loaded], hs)
-        return square_matrix(k, self._dofs[loaded], self._n_dofs)
+        return self._tangent_matrix(k, loaded, rows)
 
     # -- UnilateralConstraint ---------------------------------------------------------------
     def weights(self, q: FloatArray) -> FloatArray:

@@ -159,10 +159,21 @@ class NodeToSegmentContact2D(SurfaceRows):
         return self._rows_matrix(nts_discrete_gradients(ln, l1)[:, None, :])
 
     def force_tangent(
-        self, q_n: FloatArray, q_1: FloatArray, lam: FloatArray, mode: ForceMode
+        self,
+        q_n: FloatArray,
+        q_1: FloatArray,
+        lam: FloatArray,
+        mode: ForceMode,
+        *,
+        rows: BoolArray | None = None,
     ) -> sp.spmatrix | None:
-        """Tangent lam H / 2 (midpoint forms) or lam H (endpoint); H is the constant Hessian."""
-        if not self.has_pairs or not np.any(lam):
+        """Tangent lam H / 2 (midpoint forms) or lam H (endpoint); H is the constant Hessian.
+
+        Every pair is included (zero blocks where lam vanishes); with ``rows`` that hold an
+        enforced row the matrix is returned even while all multipliers are zero, so that the
+        pattern depends on the enforced rows only.
+        """
+        if not self.has_pairs or not (np.any(lam) or (rows is not None and np.any(rows))):
             return None
         factor = 1.0 if mode is ForceMode.ENDPOINT else 0.5
         lp = lam[self._pair_rows[:, 0]]

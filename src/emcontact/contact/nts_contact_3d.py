@@ -44,7 +44,7 @@ from emcontact.contact.nts_3d import (
     nts_gap_gradient_3d,
     nts_gap_hessian_3d,
 )
-from emcontact.contact.pair_assembly import rows_sum, square_matrix
+from emcontact.contact.pair_assembly import rows_sum
 from emcontact.contact.pairs import gather_pair_coordinates
 from emcontact.contact.projected_gradient import force_rows
 from emcontact.contact.rows import SurfaceRows
@@ -275,7 +275,13 @@ class NodeToSegmentContact3D(SurfaceRows):
         return self._rows_matrix(g)
 
     def force_tangent(
-        self, q_n: FloatArray, q_1: FloatArray, lam: FloatArray, mode: ForceMode
+        self,
+        q_n: FloatArray,
+        q_1: FloatArray,
+        lam: FloatArray,
+        mode: ForceMode,
+        *,
+        rows: BoolArray | None = None,
     ) -> sp.spmatrix | None:
         r"""d(F^T lam)/dq_{n+1} for the Newton matrix.
 
@@ -285,12 +291,12 @@ class NodeToSegmentContact3D(SurfaceRows):
         :math:`\sum_A\lambda_A\nabla^2 g_A(q_{n+1})` for the endpoint form. Only rows with
         :math:`\lambda_A \ne 0` are evaluated; None if there are none.
         """
-        if not self.has_pairs or not np.any(lam):
+        if not self.has_pairs:
             return None
         lp = np.asarray(lam, dtype=np.float64)[self._pair_rows[:, 0]]
         loaded = np.flatnonzero(lp != 0.0)
         if loaded.size == 0:
-            return None
+            return self._tangent_matrix(None, loaded, rows)
         nodes = self._nodes[loaded]
         l1 = gather_pair_coordinates(q_1.reshape(-1, 3), nodes)
         try:
@@ -303,7 +309,7 @@ class NodeToSegmentContact3D(SurfaceRows):
             raise StepFailedError(
                 f"contact {self._label}: a slave node could not be projected onto its face"
             ) from exc
-        return square_matrix(k, self._dofs[loaded], self._n_dofs)
+        return self._tangent_matrix(k, loaded, rows)
 
     # -- UnilateralConstraint ---------------------------------------------------------------
     def evaluable(self, q: FloatArray) -> BoolArray:

@@ -12,7 +12,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from emcontact._typing import BoolArray, FloatArray, IntArray
-from emcontact.contact.pair_assembly import pair_dofs, rows_matrix
+from emcontact.contact.pair_assembly import pair_dofs, rows_matrix, square_matrix
 from emcontact.contact.pairs import gather_pair_coordinates
 from emcontact.contact.search import candidate_facet_pairs
 
@@ -135,6 +135,30 @@ class SurfaceRows:
         if pairs is None:
             return self._rows_matrix(g)
         return rows_matrix(g, self._pair_rows[pairs], self._dofs[pairs], self.n_rows, self._n_dofs)
+
+    def _tangent_matrix(
+        self, k: FloatArray | None, loaded: IntArray, rows: BoolArray | None
+    ) -> sp.spmatrix | None:
+        """Square per-pair blocks ``k`` of the pairs ``loaded`` as a ``(n_dofs, n_dofs)`` matrix.
+
+        With ``rows``, the other pairs of those rows get explicit zero blocks (their rows carry
+        no multiplier, and the tangent is linear in the multipliers), so that the sparsity
+        pattern of the Newton matrix follows the enforced rows, not the current multiplier
+        values, and the linear solver's analysis is reused while the rows stay the same.
+        None when there is no block at all.
+        """
+        if rows is not None:
+            sub = self._subset(rows)
+            assert sub is not None
+            extra = np.setdiff1d(sub, loaded)
+            if extra.size:
+                c = self._dofs.shape[1]
+                zero = np.zeros((extra.size, c, c))
+                k = zero if k is None else np.concatenate([k, zero])
+                loaded = np.concatenate([loaded, extra])
+        if k is None or loaded.size == 0:
+            return None
+        return square_matrix(k, self._dofs[loaded], self._n_dofs)
 
     def _empty(self) -> sp.spmatrix:
         return sp.csr_matrix((self.n_rows, self._n_dofs))

@@ -229,7 +229,9 @@ class Stepper:
             tols.append(c.tolerance(q1, rel)[act])  # rows in their own units (e.g. gap x length)
             if want_tangent:
                 blocks.append(_RowBlock(F, c.jacobian(q1, rows=need), act))
-                T = c.force_tangent(q_n, q1, lk, mode)
+                # pattern by the enforced rows: the solver's analysis survives the first
+                # iterate of a newly enforced row, whose multiplier is still zero
+                T = c.force_tangent(q_n, q1, lk, mode, rows=need)
                 if T is not None:
                     Ts.append(T)
         phi = np.concatenate(phis) if phis else np.zeros(0)

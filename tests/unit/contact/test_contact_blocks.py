@@ -141,3 +141,34 @@ def test_block_restricted_rows_equal_the_full_evaluation(method, mode, rng) -> N
         Fr = c.force_matrix(q_n, q_1, mode, rows=rows).toarray()
         np.testing.assert_array_equal(Gr[rows], G[rows])
         np.testing.assert_array_equal(Fr[rows], F[rows])
+
+
+@pytest.mark.parametrize("method", ["mortar", "node_to_segment"])
+def test_force_tangent_pattern_follows_the_rows_not_the_multipliers(method, rng) -> None:
+    # with rows=..., the tangent has the same values as without (zero blocks added) and one
+    # pattern whatever multipliers those rows carry, zero ones included
+    model, c = _blocks(method)
+    q_n, q_1 = _states(model, rng, 0.02)
+    c.begin_step(q_n, q_1)
+    touched = np.flatnonzero(np.abs(c.jacobian(q_1).toarray()).sum(axis=1))
+    rows = np.zeros(c.n_rows, dtype=bool)
+    rows[touched[::2]] = True
+    patterns = []
+    for lam_on in (
+        np.zeros(rows.sum()),
+        rng.random(rows.sum()),
+        np.r_[1.0, np.zeros(rows.sum() - 1)],
+    ):
+        lam = np.zeros(c.n_rows)
+        lam[rows] = lam_on
+        T = c.force_tangent(q_n, q_1, lam, ForceMode.DISCRETE_GRADIENT, rows=rows)
+        assert T is not None
+        Tc = T.tocsr()
+        Tc.sum_duplicates()
+        patterns.append((Tc.indptr.copy(), Tc.indices.copy()))
+        plain = c.force_tangent(q_n, q_1, lam, ForceMode.DISCRETE_GRADIENT)
+        ref = np.zeros(T.shape) if plain is None else plain.toarray()
+        np.testing.assert_array_equal(T.toarray(), ref)
+    for indptr, indices in patterns[1:]:
+        np.testing.assert_array_equal(indptr, patterns[0][0])
+        np.testing.assert_array_equal(indices, patterns[0][1])

@@ -143,3 +143,25 @@ def test_segmentation_without_overlap_writes_nothing(tmp_path: Path) -> None:
     state = SimpleNamespace(q=q, t=0.0)
     assert out.write_segmentation(_model_with(block, q.size), state, 0.0) is None  # type: ignore[arg-type]
     assert not list(tmp_path.glob("segmentation_*.vtu"))
+
+
+def test_force_tangent_with_rows_adds_zero_blocks_only() -> None:
+    # rows=...: the same values as without, and the pattern of all pairs of those rows, also
+    # while their multipliers are zero
+    block, q = _two_boxes()
+    block.begin_step(q, q)
+    rows = np.zeros(block.n_rows, dtype=bool)
+    rows[::3] = True
+    lam = np.zeros(block.n_rows)
+    T0 = block.force_tangent(q, q, lam, ForceMode.DISCRETE_GRADIENT, rows=rows)
+    assert T0 is not None and not np.any(T0.toarray())
+    lam[np.flatnonzero(rows)[0]] = 0.7
+    T1 = block.force_tangent(q, q, lam, ForceMode.DISCRETE_GRADIENT, rows=rows)
+    plain = block.force_tangent(q, q, lam, ForceMode.DISCRETE_GRADIENT)
+    assert T1 is not None and plain is not None
+    np.testing.assert_array_equal(T1.toarray(), plain.toarray())
+    a, b = T0.tocsr(), T1.tocsr()
+    a.sum_duplicates()
+    b.sum_duplicates()
+    np.testing.assert_array_equal(a.indptr, b.indptr)
+    np.testing.assert_array_equal(a.indices, b.indices)
