@@ -2,7 +2,10 @@ import numpy as np
 import pytest
 
 from emcontact.contact import (
+    TANGENT_SWITCH_RTOL,
+    mortar_gap_from_invariants_2d,
     mortar_invariants_2d,
+    mortar_invariants_jacobian_2d,
     mortar_overlap_2d,
     mortar_pair_tangent_2d,
     mortar_weighted_gap_2d,
@@ -10,6 +13,7 @@ from emcontact.contact import (
     mortar_weighted_gap_gradient_2d,
     net_force_and_torque_2d,
 )
+from emcontact.contact.mortar_discrete_gradient_2d import _gap_pi_hessian, _invariants_hessians
 from tests.unit.contact.samples import random_pair, rigid, rotation
 
 
@@ -198,3 +202,126 @@ def test_pair_tangent_for_tiny_steps_is_half_the_hessian(seed: int) -> None:
         ]
     )
     assert np.abs(k - 0.5 * hess).max() <= 1e-6 * np.abs(hess).max()
+
+
+def _q_space_tangent(q_n: np.ndarray, q_np1: np.ndarray, lam: np.ndarray) -> np.ndarray:
+    """The former tangent: central differences of lam . Gbar in q_np1, h = 1e-6 max(|a|, |b|).
+
+    Below the switch only the midpoint term D pi(z)^T grad g(pi_m) is differentiated.
+    """
+    h = 1e-6 * max(np.linalg.norm(q_np1[2:4] - q_np1[0:2]), np.linalg.norm(q_np1[6:8] - q_np1[4:6]))
+    pi_n, pi_np1 = mortar_invariants_2d(q_n), mortar_invariants_2d(q_np1)
+    rel = np.linalg.norm(pi_np1 - pi_n) / (np.linalg.norm(pi_n) + np.linalg.norm(pi_np1))
+    stencil = np.concatenate([q_np1 + h * np.eye(8), q_np1 - h * np.eye(8)])
+    if rel > TANGENT_SWITCH_RTOL:
+        g = mortar_weighted_gap_discrete_gradient_2d(np.tile(q_n, (16, 1)), stencil)
+    else:
+        g = np.array(
+            [
+                mortar_gap_from_invariants_2d(0.5 * (pi_n + mortar_invariants_2d(q)))[1]
+                @ mortar_invariants_jacobian_2d(0.5 * (q_n + q))
+                for q in stencil
+            ]
+        )
+    f = np.einsum("a,pai->pi", lam, g)
+    return (f[:8] - f[8:]).T / (2 * h)
+
+
+def _smooth_pi(pi: np.ndarray) -> bool:
+    s = pi[1:3] / pi[0]
+    return bool(pi[2] < pi[1] and min(np.abs(s).min(), np.abs(s - 1).min()) > 1e-2)
+
+
+@pytest.mark.parametrize("size", [0.3, 0.05, 1e-3, 1e-8])
+def test_pair_tangent_matches_the_q_space_differences(size: int) -> None:
+    # The chain-rule tangent is exact to round-off (~1e-16 (|pi|/|dpi|)^2 relative); the former
+    # q-space differences are accurate to a few 1e-8 at these step sizes (about 1e-9 for the large
+    # steps and below the switch, 2e-8 at 1e-3; measured against a 60-digit reference). The
+    # tolerance 1e-6 is the documented accuracy bound of the former tangent on smooth
+    # configurations (<= 4e-7); steps with |dpi| near the switch (where the former tangent's error
+    # reaches a few 1e-6) are not drawn here.
+    rng = np.random.default_rng(8000 + int(-np.log10(size) * 10))
+    n_full = 0
+    for _ in range(25):
+        while True:
+            q_n = random_pair(rng)
+            q_np1 = _step(rng, q_n, size)
+            pi_n, pi_np1 = mortar_invariants_2d(q_n), mortar_invariants_2d(q_np1)
+            if _smooth(q_n) and _smooth(q_np1) and _smooth_pi(0.5 * (pi_n + pi_np1)):
+                break
+        rel = np.linalg.norm(pi_np1 - pi_n) / (np.linalg.norm(pi_n) + np.linalg.norm(pi_np1))
+        assert rel > 30 * TANGENT_SWITCH_RTOL or rel < 0.1 * TANGENT_SWITCH_RTOL
+        n_full += rel > TANGENT_SWITCH_RTOL
+        lam = rng.uniform(-0.5, 2.0, 2)
+        k = mortar_pair_tangent_2d(q_n, q_np1, lam)
+        ref = _q_space_tangent(q_n, q_np1, lam)
+        assert np.abs(k - ref).max() <= 1e-6 * np.abs(ref).max()
+    assert n_full == (25 if size > 1e-6 else 0)
+
+
+def test_invariant_hessians_against_differences_of_the_jacobian() -> None:
+    d2 = _invariants_hessians()
+    assert d2.shape == (5, 8, 8)
+    np.testing.assert_array_equal(d2, np.transpose(d2, (0, 2, 1)))
+    rng = np.random.default_rng(9000)
+    for _ in range(10):
+        q = random_pair(rng)
+        h = 1e-3 * np.linalg.norm(q[2:4] - q[0:2])
+        # the Jacobian is linear in q: central differences are exact up to round-off
+        fd = np.stack(
+            [
+                (
+                    mortar_invariants_jacobian_2d(q + h * e)
+                    - mortar_invariants_jacobian_2d(q - h * e)
+                )
+                / (2 * h)
+                for e in np.eye(8)
+            ],
+            axis=2,
+        )
+        np.testing.assert_allclose(d2, fd, rtol=0, atol=1e-10)
+        # pi is quadratic: its second-order Taylor expansion is exact
+        dq = rng.normal(0.0, 1.0, 8)
+        taylor = (
+            mortar_invariants_2d(q)
+            + mortar_invariants_jacobian_2d(q) @ dq
+            + 0.5 * np.einsum("rij,i,j->r", d2, dq, dq)
+        )
+        np.testing.assert_allclose(taylor, mortar_invariants_2d(q + dq), rtol=0, atol=1e-12)
+
+
+@pytest.mark.parametrize("seed", range(10))
+def test_gap_pi_hessian_against_differences_of_the_gradient(seed: int) -> None:
+    # at averages of the invariants of two configurations (no configuration themselves)
+    rng = np.random.default_rng(9100 + seed)
+    checked = 0
+    while checked < 10:
+        q_n = random_pair(rng)
+        pi = 0.5 * (mortar_invariants_2d(q_n) + mortar_invariants_2d(_step(rng, q_n, 0.3)))
+        val, grad, hess = _gap_pi_hessian(pi)
+        ref_val, ref_grad = mortar_gap_from_invariants_2d(pi)
+        np.testing.assert_allclose(val, ref_val, rtol=0, atol=1e-14 * (1 + np.abs(ref_val).max()))
+        np.testing.assert_allclose(
+            grad, ref_grad, rtol=0, atol=1e-14 * (1 + np.abs(ref_grad).max())
+        )
+        if not (_smooth_pi(pi) and np.any(hess)):
+            continue
+        checked += 1
+        # central differences: O(h^2) error, up to ~5e-10 relative here where s_k is near 0 or 1
+        h = 1e-6 * pi[0]
+        fd = np.stack(
+            [
+                (
+                    mortar_gap_from_invariants_2d(pi + h * e)[1]
+                    - mortar_gap_from_invariants_2d(pi - h * e)[1]
+                )
+                / (2 * h)
+                for e in np.eye(5)
+            ],
+            axis=2,
+        )
+        assert np.abs(hess - fd).max() <= 1e-8 * np.abs(fd).max()
+        np.testing.assert_allclose(
+            hess, np.transpose(hess, (0, 2, 1)), rtol=0, atol=1e-14 * np.abs(hess).max()
+        )
+        assert np.all(hess[:, 3:, 3:] == 0.0)  # g is linear in pi_3, pi_4
