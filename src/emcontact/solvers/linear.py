@@ -515,54 +515,73 @@ def _pardiso_iparm() -> NDArray[np.int32]:
     return iparm
 
 
-def _pardiso_call(
-    ps: Any,
-    phase: int,
-    n: int,
-    a: FloatArray,
-    ia: Any,
-    ja: Any,
-    b: FloatArray,
-    x: FloatArray,
-    nrhs: int = 1,
-) -> int:
-    """One call of MKL ``pardiso`` through pypardiso's ctypes binding; return the error code.
+_C_INT32_P = ctypes.POINTER(ctypes.c_int32)
+_C_DOUBLE_P = ctypes.POINTER(ctypes.c_double)
 
-    pypardiso's own ``_call_pardiso`` rebuilds the one-based index arrays on every call; here
-    they are built once per pattern (``ia``, ``ja``: int32, one-based).
+
+class _PardisoArgs:
+    """ctypes views of the ``pardiso`` arguments that stay the same from call to call.
+
+    The internal handle ``pt``, ``iparm``, ``perm`` and the constant scalars are converted once
+    (the conversions cost about as much as a small solve); the index arrays of the analysed
+    pattern once per analysis (:meth:`set_pattern`). pypardiso's own ``_call_pardiso``
+    rebuilds the one-based index arrays on every call.
     """
-    c_int32_p = ctypes.POINTER(ctypes.c_int32)
-    c_double_p = ctypes.POINTER(ctypes.c_double)
-    error = ctypes.c_int32(0)
-    ps._mkl_pardiso(
-        ps.pt.ctypes.data_as(ctypes.POINTER(ps._pt_type[0])),  # pt: internal handle
-        ctypes.byref(ctypes.c_int32(1)),  # maxfct
-        ctypes.byref(ctypes.c_int32(1)),  # mnum
-        ctypes.byref(ctypes.c_int32(ps.mtype)),  # mtype
-        ctypes.byref(ctypes.c_int32(phase)),  # phase
-        ctypes.byref(ctypes.c_int32(n)),  # n
-        a.ctypes.data_as(c_double_p),  # a
-        ia.ctypes.data_as(c_int32_p),  # ia
-        ja.ctypes.data_as(c_int32_p),  # ja
-        ps.perm.ctypes.data_as(c_int32_p),  # perm (unused, iparm[4] = 0)
-        ctypes.byref(ctypes.c_int32(nrhs)),  # nrhs
-        ps.iparm.ctypes.data_as(c_int32_p),  # iparm
-        ctypes.byref(ctypes.c_int32(0)),  # msglvl
-        b.ctypes.data_as(c_double_p),  # b
-        x.ctypes.data_as(c_double_p),  # x
-        ctypes.byref(error),  # error
-    )
-    return int(error.value)
+
+    def __init__(self, ps: Any) -> None:
+        self.ps = ps
+        self.fn = ps._mkl_pardiso
+        self.pt = ps.pt.ctypes.data_as(ctypes.POINTER(ps._pt_type[0]))
+        self.iparm = ps.iparm.ctypes.data_as(_C_INT32_P)
+        self.perm = ps.perm.ctypes.data_as(_C_INT32_P)
+        self._one = ctypes.c_int32(1)
+        self._mtype = ctypes.c_int32(ps.mtype)
+        self._zero = ctypes.c_int32(0)
+        self.ia: Any = None
+        self.ja: Any = None
+        self._pattern: tuple[Any, Any] | None = None  # keeps the arrays behind ia, ja alive
+
+    def set_pattern(self, ia: NDArray[np.int32], ja: NDArray[np.int32]) -> None:
+        """Point ``ia``, ``ja`` at the one-based int32 index arrays of a pattern."""
+        self._pattern = (ia, ja)
+        self.ia = ia.ctypes.data_as(_C_INT32_P)
+        self.ja = ja.ctypes.data_as(_C_INT32_P)
+
+    def call(
+        self, phase: int, n: int, a: FloatArray, b: FloatArray, x: FloatArray, nrhs: int = 1
+    ) -> int:
+        """One call of MKL ``pardiso`` on the current pattern; return the error code."""
+        error = ctypes.c_int32(0)
+        self.fn(
+            self.pt,  # pt: internal handle
+            ctypes.byref(self._one),  # maxfct
+            ctypes.byref(self._one),  # mnum
+            ctypes.byref(self._mtype),  # mtype
+            ctypes.byref(ctypes.c_int32(phase)),  # phase
+            ctypes.byref(ctypes.c_int32(n)),  # n
+            a.ctypes.data_as(_C_DOUBLE_P),  # a
+            self.ia,  # ia
+            self.ja,  # ja
+            self.perm,  # perm (unused, iparm[4] = 0)
+            ctypes.byref(ctypes.c_int32(nrhs)),  # nrhs
+            self.iparm,  # iparm
+            ctypes.byref(self._zero),  # msglvl
+            b.ctypes.data_as(_C_DOUBLE_P),  # b
+            x.ctypes.data_as(_C_DOUBLE_P),  # x
+            ctypes.byref(error),  # error
+        )
+        return int(error.value)
 
 
-def _pardiso_release(ps: Any) -> None:
-    """Free all PARDISO memory behind ``ps.pt`` (phase -1); no-op when nothing is held."""
-    if not np.any(ps.pt):
+def _pardiso_release(args: _PardisoArgs) -> None:
+    """Free all PARDISO memory behind the handle (phase -1); no-op when nothing is held."""
+    if not np.any(args.ps.pt):
         return
     one = np.ones(1, dtype=np.int32)
     dummy = np.zeros(1, dtype=np.float64)
-    _pardiso_call(ps, _PHASE_RELEASE_ALL, 0, dummy, one, one, dummy, dummy.copy())
-    ps.pt[:] = 0
+    args.set_pattern(one, one)
+    args.call(_PHASE_RELEASE_ALL, 0, dummy, dummy, dummy.copy())
+    args.ps.pt[:] = 0
 
 
 @functools.cache
@@ -632,11 +651,10 @@ class PardisoSolver(_DirectSolverBase):
         ps.iparm[:] = _pardiso_iparm()
         ps.perm = np.zeros(1, dtype=np.int32)
         self._ps: Any = ps
-        self._ia: Any = None  # one-based int32 indptr of the analysed pattern
-        self._ja: Any = None  # one-based int32 indices of the analysed pattern
+        self._args = _PardisoArgs(ps)  # holds the analysed pattern's one-based index arrays
         self._analysed_values: FloatArray | None = None  # values seen by the last analysis
         self._analysis_matches_values = False
-        self._finalizer = weakref.finalize(self, _pardiso_release, ps)
+        self._finalizer = weakref.finalize(self, _pardiso_release, self._args)
 
     @property
     def perturbed_pivots(self) -> int:
@@ -661,18 +679,18 @@ class PardisoSolver(_DirectSolverBase):
             raise SolverError(f"{self.name}: the matrix is too large for 32-bit PARDISO indices")
         self._do_release()
         if not self._finalizer.alive:
-            self._finalizer = weakref.finalize(self, _pardiso_release, self._ps)
+            self._finalizer = weakref.finalize(self, _pardiso_release, self._args)
         ia = (A.indptr + 1).astype(np.int32)
         ja = (A.indices + 1).astype(np.int32)
         n = A.shape[0]
         # minimum degree orders small matrices faster than METIS, with about the same fill
         self._ps.iparm[1] = 0 if n < _PARDISO_MINIMUM_DEGREE_BELOW else 2
         dummy = np.zeros(n, dtype=np.float64)
-        error = _pardiso_call(self._ps, _PHASE_ANALYSE, n, A.data, ia, ja, dummy, dummy.copy())
+        self._args.set_pattern(ia, ja)
+        error = self._args.call(_PHASE_ANALYSE, n, A.data, dummy, dummy.copy())
         if error != 0:
-            _pardiso_release(self._ps)
+            _pardiso_release(self._args)
         self._check(error, "analysis (phase 11)")
-        self._ia, self._ja = ia, ja
         self._analysed_values = A.data.copy()
 
     def _do_factor(self, A: csr_matrix) -> int:
@@ -682,9 +700,7 @@ class PardisoSolver(_DirectSolverBase):
         )
         n = A.shape[0]
         dummy = np.zeros(n, dtype=np.float64)
-        error = _pardiso_call(
-            self._ps, _PHASE_FACTOR, n, A.data, self._ia, self._ja, dummy, dummy.copy()
-        )
+        error = self._args.call(_PHASE_FACTOR, n, A.data, dummy, dummy.copy())
         self._check(error, "numerical factorisation (phase 22)")
         return int(self._ps.iparm[17])
 
@@ -696,9 +712,7 @@ class PardisoSolver(_DirectSolverBase):
         nrhs = 1 if rhs.ndim == 1 else rhs.shape[1]
         if nrhs == 0:
             return np.zeros(b.shape, dtype=np.float64)
-        error = _pardiso_call(
-            self._ps, _PHASE_SOLVE, n, self._A.data, self._ia, self._ja, rhs, x, nrhs
-        )
+        error = self._args.call(_PHASE_SOLVE, n, self._A.data, rhs, x, nrhs)
         self._check(error, "solve (phase 33)")
         return np.ascontiguousarray(x)
 
@@ -720,8 +734,7 @@ class PardisoSolver(_DirectSolverBase):
         return True
 
     def _do_release(self) -> None:
-        _pardiso_release(self._ps)
-        self._ia = self._ja = None
+        _pardiso_release(self._args)
         self._analysed_values = None
         self._analysis_matches_values = False
 
