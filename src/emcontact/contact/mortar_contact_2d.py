@@ -103,6 +103,7 @@ class MortarContact2D(WeightedGapRows):
     # -- step definition --------------------------------------------------------------------
     def _set_pairs(self, pairs: IntArray) -> None:
         self._weights_cache: tuple[FloatArray, FloatArray] | None = None
+        self._values_cache: tuple[FloatArray, FloatArray] | None = None
         self._pairs = pairs
         nodes = mortar_pair_nodes(self._s, self._m, pairs)
         self._set_pair_nodes(nodes, self._row_of[nodes[:, :2]])
@@ -118,10 +119,19 @@ class MortarContact2D(WeightedGapRows):
 
     # -- Constraint protocol ----------------------------------------------------------------
     def values(self, q: FloatArray, t: float = 0.0) -> FloatArray:
-        """Weighted gaps Phi_A(q). *Shape:* ``(n_rows,)``."""
+        """Weighted gaps Phi_A(q). *Shape:* ``(n_rows,)``.
+
+        The last result is kept with a copy of ``q`` and returned (as a new array) while the
+        configuration is equal to it; a new pair set forgets it.
+        """
         if not self.has_pairs:
             return np.zeros(self.n_rows)
-        return rows_sum(mortar_weighted_gap_2d(self._local(q)), self._pair_rows, self.n_rows)
+        cached = self._values_cache
+        if cached is not None and np.array_equal(cached[0], q):
+            return cached[1].copy()
+        phi = rows_sum(mortar_weighted_gap_2d(self._local(q)), self._pair_rows, self.n_rows)
+        self._values_cache = (np.array(q, dtype=np.float64), phi)
+        return phi.copy()
 
     def jacobian(
         self, q: FloatArray, t: float = 0.0, *, rows: BoolArray | None = None

@@ -551,7 +551,10 @@ class Stepper:
                 break
             active = (active | add) & ~drop
             lam_c = np.where(active, lam_c, 0.0)
-        q1 = state.q + d
+        if not n_c:
+            q1 = state.q + d
+        # with contact, q1 is the array of the last evaluation: the blocks keep what they
+        # computed there (overlap weights, values) for the gaps below
         r1 = np.zeros(0)
         if sch.needs_acceleration and co.w_old != 0.0:
             r1 = self.force_term(state, q1, lam, state.t + dt, lam_c)

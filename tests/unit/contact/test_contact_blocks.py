@@ -172,3 +172,22 @@ def test_force_tangent_pattern_follows_the_rows_not_the_multipliers(method, rng)
     for indptr, indices in patterns[1:]:
         np.testing.assert_array_equal(indptr, patterns[0][0])
         np.testing.assert_array_equal(indices, patterns[0][1])
+
+
+def test_mortar_values_follow_the_configuration_not_the_array(rng) -> None:
+    # the kept last result must not survive an in-place change of q, nor a new pair set
+    model, c = _blocks("mortar")
+    q_n, q_1 = _states(model, rng, 0.02)
+    c.begin_step(q_n, q_1)
+    q = q_1.copy()
+    first = c.values(q)
+    first[:] = -1.0  # the caller owns the returned array
+    again = c.values(q)
+    assert np.any(again != -1.0)
+    q += 1e-3 * rng.standard_normal(q.size)
+    fresh_block = _blocks("mortar")[1]
+    fresh_block.begin_step(q_n, q_1)
+    np.testing.assert_array_equal(c.values(q), fresh_block.values(q))
+    c.begin_step(q_n, q)
+    fresh_block.begin_step(q_n, q)
+    np.testing.assert_array_equal(c.values(q), fresh_block.values(q))
