@@ -15,10 +15,12 @@ from typing import Any, Literal
 
 import numpy as np
 from matplotlib.axes import Axes
+from matplotlib.collections import PolyCollection
 from matplotlib.ticker import MaxNLocator
 from numpy.typing import ArrayLike
 
 from emcontact._typing import FloatArray
+from emcontact.plotting._layout import fit_grid
 from emcontact.plotting.history import (
     _column,
     _line_style,
@@ -60,11 +62,42 @@ def _contact_intervals(
 
 
 def _shade(ax: Axes, intervals: list[tuple[float, float]], label: str | None = None) -> None:
-    for i, (lo, hi) in enumerate(intervals):
-        if hi > lo:
-            ax.axvspan(lo, hi, zorder=0, label=label if i == 0 else None, **_CONTACT_SHADE)
-        else:
-            ax.axvline(lo, zorder=0, label=label if i == 0 else None, **_CONTACT_SHADE)
+    """Tint the intervals over the full height of the axes (a line where one is an instant).
+
+    The spans are one collection (drawn at once); they lie inside the time range of the
+    curves, so they leave the limits alone.
+    """
+    spans = [[(lo, 0.0), (lo, 1.0), (hi, 1.0), (hi, 0.0)] for lo, hi in intervals if hi > lo]
+    if spans:
+        ax.add_collection(
+            PolyCollection(
+                spans,
+                transform=ax.get_xaxis_transform(which="grid"),
+                zorder=0,
+                label=label,
+                **_CONTACT_SHADE,
+            ),
+            autolim=False,
+        )
+        label = None
+    for lo, hi in intervals:
+        if not hi > lo:
+            ax.axvline(lo, zorder=0, label=label, **_CONTACT_SHADE)
+            label = None
+
+
+def _below_zero(t: FloatArray, values: FloatArray) -> tuple[FloatArray, FloatArray]:
+    """The curve ``min(values, 0)`` with the points where it crosses zero put in.
+
+    Filling between it and zero shades the negative parts only, each ending where the line
+    between the samples meets zero (what ``fill_between(..., where=values < 0,
+    interpolate=True)`` draws, as one polygon rather than one per part).
+    """
+    below = values < 0.0
+    k = np.flatnonzero(below[:-1] != below[1:])  # zero lies between samples k and k + 1
+    a, b = values[k], values[k + 1]
+    crossing = t[k] + a / (a - b) * (t[k + 1] - t[k])
+    return np.insert(t, k + 1, crossing), np.insert(np.minimum(values, 0.0), k + 1, 0.0)
 
 
 def _gap_threshold(gap: FloatArray, scale: str) -> float | None:
@@ -160,17 +193,8 @@ def plot_contact_history(
         ax_g.plot(t, gap, color="black", **style)
         below = finite & (gap < 0.0)
         if np.any(below):
-            depth = np.where(finite, gap, 0.0)
-            ax_g.fill_between(
-                t,
-                depth,
-                0.0,
-                where=depth < 0.0,
-                interpolate=True,
-                color="tab:red",
-                alpha=0.35,
-                linewidth=0.0,
-            )
+            tt, depth = _below_zero(t, np.where(finite, gap, 0.0))
+            ax_g.fill_between(tt, depth, 0.0, color="tab:red", alpha=0.35, linewidth=0.0)
             k = int(np.nanargmin(gap))
             text = f"largest penetration {-gap[k]:.3g} at t = {t[k]:.4g}"
         else:
@@ -208,7 +232,9 @@ def plot_contact_history(
     ax_e.legend(loc="upper right", fontsize=8)
     ax_e.grid(True, alpha=0.3)
     ax_e.set_xlabel("time")
-    fig.suptitle(title or "contact history")
+    fit_grid(
+        fig, [[ax_n], [ax_g], [ax_e]], height_ratios=[2, 3, 3], title=title or "contact history"
+    )
     return _save(fig, path)
 
 
@@ -284,15 +310,14 @@ def plot_energy_comparison(
     ax_d.axhline(0.0, color="0.5", linewidth=0.8)
     if relative:
         ax_d.set_ylabel(r"$(E - E_0)\,/\,E_0$")
-        ax_d.set_title("relative change", fontsize=10)
+        ax_d.set_title("relative change", fontsize=10, y=1.0)
     else:
         ax_d.set_ylabel(r"$E - E_0$")
-        ax_d.set_title("change (a run starts at E0 = 0)", fontsize=10)
+        ax_d.set_title("change (a run starts at E0 = 0)", fontsize=10, y=1.0)
     _sci(ax_d)
     ax_d.grid(True, alpha=0.3)
     ax_d.set_xlabel("time")
-    if title:
-        fig.suptitle(title)
+    fit_grid(fig, [[ax_e], [ax_d]], height_ratios=[3, 2], title=title)
     return _save(fig, path)
 
 

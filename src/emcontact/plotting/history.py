@@ -5,6 +5,10 @@ through ``pyplot``: no global figure state, no display needed, safe to call from
 Each function takes the history as a mapping of column name -> values per step (as returned
 by :func:`emcontact.io.read_history`) and returns the path of the image written; the format
 follows the file suffix (PNG, PDF, SVG, ...).
+
+No layout engine: :func:`emcontact.plotting._layout.fit_grid` places the axes from their
+measured texts, so that a figure is drawn once; PNG files are written by
+:func:`emcontact.plotting._png.write_png`.
 """
 
 from __future__ import annotations
@@ -23,6 +27,8 @@ from matplotlib.ticker import MaxNLocator
 from numpy.typing import ArrayLike
 
 from emcontact._typing import FloatArray
+from emcontact.plotting._layout import fit_grid
+from emcontact.plotting._png import write_png
 
 DPI = 120
 #: Histories with at most this many rows are drawn with markers as well as lines.
@@ -47,7 +53,8 @@ def _line_style(n: int) -> dict[str, Any]:
 
 
 def _new_figure(width: float, height: float) -> Figure:
-    fig = Figure(figsize=(width, height), dpi=DPI, layout="constrained")
+    """A figure on the Agg canvas, without a layout engine: :func:`fit_grid` places the axes."""
+    fig = Figure(figsize=(width, height), dpi=DPI)
     FigureCanvasAgg(fig)
     return fig
 
@@ -55,7 +62,10 @@ def _new_figure(width: float, height: float) -> Figure:
 def _save(fig: Figure, path: str | os.PathLike[str]) -> Path:
     out = Path(path)
     out.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(out, dpi=DPI)
+    if out.suffix.lower() == ".png":
+        write_png(fig, out)
+    else:
+        fig.savefig(out, dpi=DPI)
     return out
 
 
@@ -165,10 +175,9 @@ def plot_energies(
     _note(ax_d, "\n".join(notes))
     ax_d.set_xlabel("time")
     ax_d.grid(True, alpha=0.3)
-    ax_e.set_title("energies")
-    ax_d.set_title("total energy drift", fontsize=10)
-    if title:
-        fig.suptitle(title)
+    ax_e.set_title("energies", y=1.0)
+    ax_d.set_title("total energy drift", fontsize=10, y=1.0)
+    fit_grid(fig, [[ax_e], [ax_d]], height_ratios=[2, 1], title=title)
     return _save(fig, path)
 
 
@@ -190,7 +199,7 @@ def _momentum_column(
     components: Sequence[str],
     label: str,
     symbol: str,
-) -> None:
+) -> tuple[Axes, Axes]:
     ax = fig.add_subplot(spec_main)
     ax_dev = fig.add_subplot(spec_dev, sharex=ax)
     style = _line_style(t.size)
@@ -202,7 +211,7 @@ def _momentum_column(
         ax_dev.plot(t, dev, label=f"${symbol}_{comp}$", **style)
         shown.append(values)
     _value_axis(ax, shown)
-    ax.set_title(label)
+    ax.set_title(label, y=1.0)
     ax.set_ylabel(label)
     ax.legend(loc="best")
     ax.grid(True, alpha=0.3)
@@ -212,6 +221,7 @@ def _momentum_column(
     ax_dev.set_xlabel("time")
     ax_dev.grid(True, alpha=0.3)
     _sci(ax_dev)
+    return ax, ax_dev
 
 
 def plot_momenta(history: Mapping[str, ArrayLike], path: str | os.PathLike[str], dim: int) -> Path:
@@ -236,10 +246,10 @@ def plot_momenta(history: Mapping[str, ArrayLike], path: str | os.PathLike[str],
     t = _time(history)
     fig = _new_figure(11.0, 6.0)
     grid = fig.add_gridspec(2, 2, height_ratios=[3, 1])
-    _momentum_column(
+    lin, lin_dev = _momentum_column(
         fig, grid[0, 0], grid[1, 0], t, history, "linear_momentum", linear, "linear momentum", "p"
     )
-    _momentum_column(
+    ang, ang_dev = _momentum_column(
         fig,
         grid[0, 1],
         grid[1, 1],
@@ -250,6 +260,7 @@ def plot_momenta(history: Mapping[str, ArrayLike], path: str | os.PathLike[str],
         "angular momentum",
         "L",
     )
+    fit_grid(fig, [[lin, ang], [lin_dev, ang_dev]], height_ratios=[3, 1])
     return _save(fig, path)
 
 
@@ -304,7 +315,7 @@ def plot_newton(history: Mapping[str, ArrayLike], path: str | os.PathLike[str]) 
         ax.set_ylim(0.0, float(np.nanmax(iterations)) * 1.15 + 1.5)  # room for the legend
     ax.yaxis.set_major_locator(MaxNLocator(integer=True))
     ax.set_ylabel("Newton iterations")
-    ax.set_title("Newton iterations per step")
+    ax.set_title("Newton iterations per step", y=1.0)
     ax.legend(loc="upper left", ncols=2)
     ax.grid(True, axis="y", alpha=0.3)
     if ax_r is None:
@@ -316,6 +327,10 @@ def plot_newton(history: Mapping[str, ArrayLike], path: str | os.PathLike[str]) 
         ax_r.set_ylabel("final residual norm")
         ax_r.set_xlabel("step")
         ax_r.grid(True, which="both", alpha=0.3)
+    if ax_r is None:
+        fit_grid(fig, [[ax]])
+    else:
+        fit_grid(fig, [[ax], [ax_r]], height_ratios=[3, 2])
     return _save(fig, path)
 
 

@@ -10,6 +10,7 @@ import os
 from collections.abc import Sequence
 from pathlib import Path
 
+import matplotlib as mpl
 import numpy as np
 from matplotlib.axes import Axes
 from matplotlib.backends.backend_agg import FigureCanvasAgg
@@ -22,7 +23,19 @@ from matplotlib.path import Path as MplPath
 from numpy.typing import ArrayLike
 
 from emcontact._typing import FloatArray, IntArray
-from emcontact.plotting.history import DPI
+from emcontact.plotting._layout import (
+    OFFSET_PAD,
+    Meter,
+    extent,
+    measure,
+    pin,
+    points,
+    tick_extent,
+    tick_labels,
+    ticks_in_view,
+    wrap,
+)
+from emcontact.plotting.history import DPI, _save
 
 #: Above this many frames the frame times are no longer marked on the colour bar.
 _MARK_FRAMES = 40
@@ -199,35 +212,84 @@ def _bounds(pts: FloatArray) -> tuple[float, float, float, float] | None:
     return x0, x1, y0, y1
 
 
-def _save_tight(fig: Figure, path: str | os.PathLike[str]) -> Path:
-    out = Path(path)
-    out.parent.mkdir(parents=True, exist_ok=True)
-    # the margins are generous; the tight box crops them to the labels
-    fig.savefig(out, dpi=DPI, bbox_inches="tight", pad_inches=0.1)
-    return out
+#: Space around the picture's texts at the edge of the image (inches).
+_EDGE = 0.1
+#: Colour bar beside the axes: gap and width (inches).
+_BAR_GAP, _BAR_WIDTH = 0.12, 0.18
 
 
 def _picture_axes(aspect: float) -> tuple[Figure, Axes, Axes]:
     """A figure whose axes box has the picture's aspect, with the colour bar beside it.
 
     Placed by hand rather than by a layout engine: a fixed aspect makes the engine's box
-    differ from the one drawn, and the colour bar would not match the axes height.
+    differ from the one drawn, and the colour bar would not match the axes height. The
+    margins here are provisional; :func:`_fit_picture` sizes the image to the texts.
     """
     width = _AXES_WIDTH
     height = width * aspect
     if height > _AXES_MAX_HEIGHT:  # a tall picture: limit the height, narrow the axes
         height = _AXES_MAX_HEIGHT
         width = height / aspect
-    left, right, bottom, top = 1.0, 1.3, 0.7, 0.5  # inches; cropped when saving
-    bar_gap, bar_width = 0.12, 0.18
+    left, right, bottom, top = 1.0, 1.3, 0.7, 0.5  # inches; replaced by _fit_picture
     fig_w, fig_h = left + width + right, bottom + height + top
     fig = Figure(figsize=(fig_w, fig_h), dpi=DPI)
     FigureCanvasAgg(fig)
     ax = fig.add_axes((left / fig_w, bottom / fig_h, width / fig_w, height / fig_h))
     cax = fig.add_axes(
-        ((left + width + bar_gap) / fig_w, bottom / fig_h, bar_width / fig_w, height / fig_h)
+        ((left + width + _BAR_GAP) / fig_w, bottom / fig_h, _BAR_WIDTH / fig_w, height / fig_h)
     )
     return fig, ax, cax
+
+
+def _bar_room(fig: Figure, cax: Axes, meter: Meter) -> tuple[float, float, float]:
+    """Room right of a vertical colour bar and above it (pixels), and its label's place."""
+    axis = cax.yaxis
+    size = mpl.rcParams["ytick.labelsize"]
+    widths = [meter.size(s, size)[0] for _, s in tick_labels(axis)]
+    ext = tick_extent(fig, "ytick") + max(widths, default=0.0)
+    pad = points(fig, float(axis.labelpad))
+    x0, _, x1, _ = extent(axis.label, meter.renderer)
+    right = ext + (pad + x1 - x0 if x1 > x0 else 0.0)
+    offset = axis.get_major_formatter().get_offset()
+    above = meter.size(offset, size)[1] + points(fig, OFFSET_PAD) if offset else 0.0
+    return right, above, ext + pad
+
+
+def _fit_picture(fig: Figure, ax: Axes, cax: Axes | None) -> None:
+    """Size the image to the axes box plus the room its texts (and colour bar) take.
+
+    Does what ``bbox_inches="tight"`` did (crop the margins to the texts, ``_EDGE`` around
+    them), without its extra draw: the axes keep their size in pixels, so their ticks stay.
+    A title wider than the image is wrapped.
+    """
+    meter = Meter(fig)
+    ticks_in_view(ax)
+    dpi = fig.dpi
+    ax_w, ax_h = float(ax.bbox.width), float(ax.bbox.height)
+    edge = _EDGE * dpi
+    texts = measure(ax, meter)
+    left, right, top, bottom = texts.margins(ax_w)
+    bar_above = bar_label_at = 0.0
+    if cax is not None:
+        bar_right, bar_above, bar_label_at = _bar_room(fig, cax, meter)
+        right = max(right, (_BAR_GAP + _BAR_WIDTH) * dpi + bar_right)
+    if ax.title.get_text():
+        before = ax.title.get_text()
+        wrap(ax.title, meter.renderer, ax_w + 2.0 * min(left, right))
+        if ax.title.get_text() != before:
+            texts = measure(ax, meter)
+            top = texts.margins(ax_w)[2]
+    top = max(top, bar_above)
+    fig_w = edge + left + ax_w + right + edge
+    fig_h = edge + bottom + ax_h + top + edge
+    fig.set_size_inches(fig_w / dpi, fig_h / dpi)
+    x0, y0 = edge + left, edge + bottom
+    ax.set_position((x0 / fig_w, y0 / fig_h, ax_w / fig_w, ax_h / fig_h))
+    pin(ax, texts)
+    if cax is not None:
+        bar_x = x0 + ax_w + _BAR_GAP * dpi
+        cax.set_position((bar_x / fig_w, y0 / fig_h, _BAR_WIDTH * dpi / fig_w, ax_h / fig_h))
+        cax.yaxis.set_label_coords(1.0 + bar_label_at / (_BAR_WIDTH * dpi), 0.5)
 
 
 def plot_snapshots(
@@ -333,8 +395,8 @@ def plot_snapshots(
         )
         if fill and loops:
             compound = _compound_path(loops, reverse, x)
-            if compound is not None:
-                ax.add_patch(
+            if compound is not None:  # the limits are set below: no need to scan the path
+                ax.add_artist(
                     PathPatch(
                         compound,
                         facecolor=colour,
@@ -353,7 +415,7 @@ def plot_snapshots(
     ax.grid(True, alpha=0.25, zorder=0)
     ax.set_axisbelow(True)
     if title:
-        ax.set_title(title)
+        ax.set_title(title, y=1.0)
 
     if single_time:  # nothing to map: say the time instead
         cax.remove()
@@ -367,16 +429,22 @@ def plot_snapshots(
             fontsize=9,
             bbox={"boxstyle": "round", "facecolor": "white", "alpha": 0.8, "edgecolor": "0.7"},
         )
-        return _save_tight(fig, path)
+        _fit_picture(fig, ax, None)
+        return _save(fig, path)
     bar = fig.colorbar(ScalarMappable(norm=norm, cmap=colormap), cax=cax)
     bar.set_label("time")
-    if n <= _MARK_FRAMES:
-        for t in times:
-            if np.isfinite(t):
-                bar.ax.axhline(float(t), color="white", linewidth=1.6)
-                bar.ax.axhline(float(t), color="black", linewidth=0.7)
+    if n <= _MARK_FRAMES:  # a black line on a white one across the bar at each frame time
+        marks = [[(0.0, float(t)), (1.0, float(t))] for t in times if np.isfinite(t)]
+        for colour, width in (("white", 1.6), ("black", 0.7)):
+            bar.ax.add_collection(
+                LineCollection(
+                    marks, colors=colour, linewidths=width, transform=bar.ax.get_yaxis_transform()
+                ),
+                autolim=False,
+            )
     bar.ax.ticklabel_format(axis="y", useOffset=False)
-    return _save_tight(fig, path)
+    _fit_picture(fig, ax, cax)
+    return _save(fig, path)
 
 
 __all__ = ["boundary_loops", "plot_snapshots"]
