@@ -52,7 +52,7 @@ def write_png(fig: Figure, path: Path) -> None:
             _chunk(b"IHDR", struct.pack(">IIBBBBB", width, height, 8, 2, 0, 0, 0)),
             _chunk(b"tEXt", b"Software\x00" + software.encode("latin-1")),
             _chunk(b"pHYs", struct.pack(">IIB", per_metre, per_metre, 1)),
-            _chunk(b"IDAT", zlib.compress(rows.tobytes(), COMPRESSION)),
+            _chunk(b"IDAT", zlib.compress(rows.data, COMPRESSION)),
             _chunk(b"IEND", b""),
         )
     )
