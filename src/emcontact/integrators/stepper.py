@@ -17,6 +17,7 @@ t_{n+1}: Phi_A = 0 and lambda_A >= 0 on the active rows, Phi_A >= -tol_A elsewhe
 from __future__ import annotations
 
 import dataclasses
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -95,6 +96,14 @@ def _csr_plan(
     indptr = np.zeros(size + 1, dtype=np.int32)
     indptr[1:] = np.cumsum(np.bincount(u_rows, minlength=size))
     return (size, rows.copy(), cols.copy(), k_slot, x_slot, indices, indptr)
+
+
+def _norm(x: FloatArray) -> float:
+    """Euclidean norm of a vector, bit for bit ``np.linalg.norm`` (which sums ``x.dot(x)``).
+
+    Without its argument handling, which costs more than the sum on small models' vectors.
+    """
+    return math.sqrt(float(x.dot(x)))
 
 
 def _transpose_times(F: sp.spmatrix, lam: FloatArray) -> FloatArray:
@@ -355,20 +364,20 @@ class Stepper:
                 R = R + co.w_old * r_old
             if not np.all(np.isfinite(R)):
                 raise StepFailedError("non-finite residual")
-            R_norm = float(np.linalg.norm(R))
+            R_norm = _norm(R)
             f_ref = max(
-                float(np.linalg.norm(inertia)) if co.c_mass else 0.0,
-                float(np.linalg.norm(f_int)),
-                float(np.linalg.norm(f_ext)),
-                float(np.linalg.norm(f_b + f_k)),
+                _norm(inertia) if co.c_mass else 0.0,
+                _norm(f_int),
+                _norm(f_ext),
+                _norm(f_b + f_k),
             )
             m = phi.shape[0]
-            phi_norm = float(np.linalg.norm(phi)) if m else 0.0
+            phi_norm = _norm(phi) if m else 0.0
             # R cannot be resolved below the rounding error of its own evaluation: with
             # c_M ~ 1/dt^2 the inertia term is a difference of terms of size c_M |M| |d|, and
             # f_int carries about |K| eps |u| from the rounding of the nodal positions
             noise = _ROUNDING * (
-                co.c_mass * float(np.linalg.norm(self._mass_rows * (np.abs(d) + np.abs(co.d_hat))))
+                co.c_mass * _norm(self._mass_rows * (np.abs(d) + np.abs(co.d_hat)))
                 + f_ref
                 + co.w_new * self._k_scale * float(np.abs(u_n + d).max(initial=0.0))
             )
@@ -413,7 +422,7 @@ class Stepper:
             if m > m_b:
                 lam_c = lam_c.copy()
                 lam_c[active] += scale * dx[n + m_b :]
-            dq_norm = float(np.linalg.norm(dq))
+            dq_norm = _norm(dq)
             it += 1
             want_tangent = dq_norm > 10.0 * opts.increment_tolerance * self._L
         work = float((f_ext + f_b) @ d)

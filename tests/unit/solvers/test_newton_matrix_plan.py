@@ -8,7 +8,7 @@ import numpy as np
 import pytest
 import scipy.sparse as sp
 
-from emcontact.integrators.stepper import _csr_plan, _transpose_times
+from emcontact.integrators.stepper import _csr_plan, _norm, _transpose_times
 
 
 @pytest.mark.parametrize("seed", range(5))
@@ -57,3 +57,11 @@ def test_transpose_times_is_the_sparse_product_bit_for_bit() -> None:
         lam = rng.standard_normal(30) * (rng.random(30) < 0.5)
         np.testing.assert_array_equal(_transpose_times(F, lam), F.T @ lam)
         np.testing.assert_array_equal(_transpose_times(F.tocsr(), lam), F.tocsr().T @ lam)
+
+
+def test_norm_is_numpy_norm_bit_for_bit() -> None:
+    rng = np.random.default_rng(5)
+    for n in (0, 1, 7, 513, 37440):
+        for _ in range(20):
+            x = rng.standard_normal(n) * 10.0 ** rng.uniform(-12, 12)
+            assert _norm(x) == float(np.linalg.norm(x))
