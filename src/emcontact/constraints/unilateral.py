@@ -16,6 +16,7 @@ import scipy.sparse as sp
 
 from emcontact._typing import BoolArray, FloatArray, IntArray
 from emcontact.assembly.internal_force import ForceMode
+from emcontact.assembly.triplets import Triplets
 from emcontact.constraints.base import Constraint
 
 
@@ -37,6 +38,28 @@ class UnilateralConstraint(Constraint, Protocol):
         self, q_n: FloatArray, q_1: FloatArray, mode: ForceMode, *, rows: BoolArray | None = None
     ) -> sp.spmatrix:
         """Force direction matrix; ``rows`` restricts it as in :meth:`jacobian`."""
+        ...
+
+    def jacobian_rows(self, q: FloatArray, *, rows: BoolArray | None = None) -> Triplets:
+        """:meth:`jacobian` as triplets (the step's path: no scipy matrix is built)."""
+        ...
+
+    def force_rows(
+        self, q_n: FloatArray, q_1: FloatArray, mode: ForceMode, *, rows: BoolArray | None = None
+    ) -> Triplets:
+        """:meth:`force_matrix` as triplets."""
+        ...
+
+    def tangent_rows(
+        self,
+        q_n: FloatArray,
+        q_1: FloatArray,
+        lam: FloatArray,
+        mode: ForceMode,
+        *,
+        rows: BoolArray | None = None,
+    ) -> Triplets | None:
+        """:meth:`force_tangent` as triplets."""
         ...
 
     def force_tangent(

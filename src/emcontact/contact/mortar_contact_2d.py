@@ -17,10 +17,10 @@ from __future__ import annotations
 from collections.abc import Callable
 
 import numpy as np
-import scipy.sparse as sp
 
 from emcontact._typing import BoolArray, FloatArray, IntArray
 from emcontact.assembly.internal_force import ForceMode
+from emcontact.assembly.triplets import Triplets
 from emcontact.contact.mortar_discrete_gradient_2d import (
     mortar_pair_tangent_2d,
     mortar_weighted_gap_discrete_gradient_2d,
@@ -133,33 +133,31 @@ class MortarContact2D(WeightedGapRows):
         self._values_cache = (np.array(q, dtype=np.float64), phi)
         return phi.copy()
 
-    def jacobian(
-        self, q: FloatArray, t: float = 0.0, *, rows: BoolArray | None = None
-    ) -> sp.spmatrix:
+    def jacobian_rows(self, q: FloatArray, *, rows: BoolArray | None = None) -> Triplets:
         """G(q) = dPhi/dq. *Shape:* ``(n_rows, n_dofs)``.
 
         With ``rows``, only the pairs of those rows are evaluated (the other rows may be
         incomplete): the step needs the active rows only.
         """
         if not self.has_pairs:
-            return self._empty()
+            return self._no_rows()
         sub = self._subset(rows)
         if sub is not None and sub.size == 0:
-            return self._empty()
-        return self._matrix(mortar_weighted_gap_gradient_2d(self._local_of(q, sub)), sub)
+            return self._no_rows()
+        return self._triplets(mortar_weighted_gap_gradient_2d(self._local_of(q, sub)), sub)
 
-    def force_matrix(
+    def force_rows(
         self, q_n: FloatArray, q_1: FloatArray, mode: ForceMode, *, rows: BoolArray | None = None
-    ) -> sp.spmatrix:
+    ) -> Triplets:
         """Discrete gradient (energy-momentum), G(q_{n+1/2}) (midpoint) or G(q_{n+1}).
 
         ``rows`` restricts the evaluation to the pairs of those rows, as in :meth:`jacobian`.
         """
         if not self.has_pairs:
-            return self._empty()
+            return self._no_rows()
         sub = self._subset(rows)
         if sub is not None and sub.size == 0:
-            return self._empty()
+            return self._no_rows()
         ln, l1 = self._local_of(q_n, sub), self._local_of(q_1, sub)
         if mode is ForceMode.DISCRETE_GRADIENT:
             g = mortar_weighted_gap_discrete_gradient_2d(ln, l1)
@@ -167,9 +165,9 @@ class MortarContact2D(WeightedGapRows):
             g = mortar_weighted_gap_gradient_2d(0.5 * (ln + l1))
         else:
             g = mortar_weighted_gap_gradient_2d(l1)
-        return self._matrix(g, sub)
+        return self._triplets(g, sub)
 
-    def force_tangent(
+    def tangent_rows(
         self,
         q_n: FloatArray,
         q_1: FloatArray,
@@ -177,7 +175,7 @@ class MortarContact2D(WeightedGapRows):
         mode: ForceMode,
         *,
         rows: BoolArray | None = None,
-    ) -> sp.spmatrix | None:
+    ) -> Triplets | None:
         """d(F^T lam)/dq_{n+1} of the pairs whose rows carry a multiplier (Newton matrix only).
 
         With ``rows``, the other pairs of those rows are included as zero blocks (the pattern
@@ -188,7 +186,7 @@ class MortarContact2D(WeightedGapRows):
         lp = lam[self._pair_rows]
         loaded = np.flatnonzero(np.any(lp != 0.0, axis=1))  # pairs of rows that carry force
         if loaded.size == 0:
-            return self._tangent_matrix(None, loaded, rows)
+            return self._tangent_triplets(None, loaded, rows)
         lp = lp[loaded]
         nodes = self._nodes[loaded]
         x_n, x_1 = q_n.reshape(-1, 2), q_1.reshape(-1, 2)
@@ -199,7 +197,7 @@ class MortarContact2D(WeightedGapRows):
             k = 0.5 * fd_pair_tangent(mortar_weighted_gap_gradient_2d, 0.5 * (ln + l1), lp)
         else:
             k = fd_pair_tangent(mortar_weighted_gap_gradient_2d, l1, lp)
-        return self._tangent_matrix(k, loaded, rows)
+        return self._tangent_triplets(k, loaded, rows)
 
     # -- UnilateralConstraint ---------------------------------------------------------------
     def weights(self, q: FloatArray) -> FloatArray:

@@ -22,10 +22,10 @@ flat there, exactly as with the segment normals of the 2D block.
 from __future__ import annotations
 
 import numpy as np
-import scipy.sparse as sp
 
 from emcontact._typing import BoolArray, FloatArray, IntArray
 from emcontact.assembly.internal_force import ForceMode
+from emcontact.assembly.triplets import Triplets
 from emcontact.contact.mortar_gap_3d import (
     SegmentationError,
     mortar_pairs_3d,
@@ -146,36 +146,34 @@ class MortarContact3D(WeightedGapRows):
             return np.zeros(self.n_rows)
         return rows_sum(self._pair_values(self._local(q)), self._pair_rows, self.n_rows)
 
-    def jacobian(
-        self, q: FloatArray, t: float = 0.0, *, rows: BoolArray | None = None
-    ) -> sp.spmatrix:
+    def jacobian_rows(self, q: FloatArray, *, rows: BoolArray | None = None) -> Triplets:
         """G(q) = dPhi/dq. *Shape:* ``(n_rows, n_dofs)``.
 
         With ``rows``, only the pairs of those rows are evaluated (the other rows may be
         incomplete): the step needs the active rows only.
         """
         if not self.has_pairs:
-            return self._empty()
+            return self._no_rows()
         sub = self._subset(rows)
-        return self._matrix(self._pair_gradients(self._local_of(q, sub), sub), sub)
+        return self._triplets(self._pair_gradients(self._local_of(q, sub), sub), sub)
 
-    def force_matrix(
+    def force_rows(
         self, q_n: FloatArray, q_1: FloatArray, mode: ForceMode, *, rows: BoolArray | None = None
-    ) -> sp.spmatrix:
+    ) -> Triplets:
         """Discrete gradient (energy-momentum), G(q_{n+1/2}) (midpoint) or G(q_{n+1}).
 
         ``rows`` restricts the evaluation as in :meth:`jacobian`.
         """
         if not self.has_pairs:
-            return self._empty()
+            return self._no_rows()
         sub = self._subset(rows)
         g = force_rows(
             mode, self._local_of(q_n, sub), self._local_of(q_1, sub),
             lambda x: self._pair_values(x, sub), lambda x: self._pair_gradients(x, sub), 3,
         )  # fmt: skip
-        return self._matrix(g, sub)
+        return self._triplets(g, sub)
 
-    def force_tangent(
+    def tangent_rows(
         self,
         q_n: FloatArray,
         q_1: FloatArray,
@@ -183,7 +181,7 @@ class MortarContact3D(WeightedGapRows):
         mode: ForceMode,
         *,
         rows: BoolArray | None = None,
-    ) -> sp.spmatrix | None:
+    ) -> Triplets | None:
         r"""d(F^T lam)/dq_{n+1} for the Newton matrix.
 
         :math:`\tfrac12\sum_A\lambda_A\nabla^2\tilde g_A(z)` for the discrete gradient and the
@@ -202,7 +200,7 @@ class MortarContact3D(WeightedGapRows):
         lp = lam[self._pair_rows]
         loaded = np.flatnonzero(np.any(lp != 0.0, axis=1))
         if loaded.size == 0:
-            return self._tangent_matrix(None, loaded, rows)
+            return self._tangent_triplets(None, loaded, rows)
         keys = self._pair_keys
         new = np.array([p for p in loaded if int(keys[p]) not in self._hessians], dtype=np.int64)
         if new.size:
@@ -219,7 +217,7 @@ class MortarContact3D(WeightedGapRows):
         factor = 1.0 if mode is ForceMode.ENDPOINT else 0.5
         hs = np.stack([self._hessians[int(keys[p])] for p in loaded])
         k = factor * np.einsum("pa,paij->pij", lp[loaded], hs)
-        return self._tangent_matrix(k, loaded, rows)
+        return self._tangent_triplets(k, loaded, rows)
 
     # -- UnilateralConstraint ---------------------------------------------------------------
     def weights(self, q: FloatArray) -> FloatArray:

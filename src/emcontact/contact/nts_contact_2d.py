@@ -13,10 +13,10 @@ from __future__ import annotations
 from collections.abc import Mapping
 
 import numpy as np
-import scipy.sparse as sp
 
 from emcontact._typing import BoolArray, FloatArray, IntArray
 from emcontact.assembly.internal_force import ForceMode
+from emcontact.assembly.triplets import Triplets
 from emcontact.contact.nts import (
     _hessian,
     nts_constraints,
@@ -26,7 +26,7 @@ from emcontact.contact.nts import (
     nts_gradients,
 )
 from emcontact.contact.nts_selection import closest_segments
-from emcontact.contact.pair_assembly import rows_sum, square_matrix
+from emcontact.contact.pair_assembly import rows_sum, square_triplets
 from emcontact.contact.pairs import gather_pair_coordinates, nts_pair_nodes
 from emcontact.contact.rows import SurfaceRows
 from emcontact.contact.search import candidate_segment_pairs
@@ -139,26 +139,24 @@ class NodeToSegmentContact2D(SurfaceRows):
             return np.zeros(self.n_rows)
         return rows_sum(nts_constraints(self._local(q))[:, None], self._pair_rows, self.n_rows)
 
-    def jacobian(
-        self, q: FloatArray, t: float = 0.0, *, rows: BoolArray | None = None
-    ) -> sp.spmatrix:
+    def jacobian_rows(self, q: FloatArray, *, rows: BoolArray | None = None) -> Triplets:
         """G(q). *Shape:* ``(n_rows, n_dofs)``."""
         if not self.has_pairs:
-            return self._empty()
-        return self._rows_matrix(nts_gradients(self._local(q))[:, None, :])
+            return self._no_rows()
+        return self._rows_triplets(nts_gradients(self._local(q))[:, None, :])
 
-    def force_matrix(
+    def force_rows(
         self, q_n: FloatArray, q_1: FloatArray, mode: ForceMode, *, rows: BoolArray | None = None
-    ) -> sp.spmatrix:
+    ) -> Triplets:
         """Midpoint gradient (exact discrete gradient of the quadratic Phi) or G(q_{n+1})."""
         if not self.has_pairs:
-            return self._empty()
+            return self._no_rows()
         ln, l1 = self._local(q_n), self._local(q_1)
         if mode is ForceMode.ENDPOINT:
-            return self._rows_matrix(nts_gradients(l1)[:, None, :])
-        return self._rows_matrix(nts_discrete_gradients(ln, l1)[:, None, :])
+            return self._rows_triplets(nts_gradients(l1)[:, None, :])
+        return self._rows_triplets(nts_discrete_gradients(ln, l1)[:, None, :])
 
-    def force_tangent(
+    def tangent_rows(
         self,
         q_n: FloatArray,
         q_1: FloatArray,
@@ -166,7 +164,7 @@ class NodeToSegmentContact2D(SurfaceRows):
         mode: ForceMode,
         *,
         rows: BoolArray | None = None,
-    ) -> sp.spmatrix | None:
+    ) -> Triplets | None:
         """Tangent lam H / 2 (midpoint forms) or lam H (endpoint); H is the constant Hessian.
 
         Every pair is included (zero blocks where lam vanishes); with ``rows`` that hold an
@@ -178,7 +176,7 @@ class NodeToSegmentContact2D(SurfaceRows):
         factor = 1.0 if mode is ForceMode.ENDPOINT else 0.5
         lp = lam[self._pair_rows[:, 0]]
         k = factor * lp[:, None, None] * _hessian()[None, :, :]
-        return square_matrix(k, self._dofs, self._n_dofs)
+        return square_triplets(k, self._dofs, self._n_dofs)
 
     def evaluable(self, q: FloatArray) -> BoolArray:
         """Rows that have a master segment this step."""

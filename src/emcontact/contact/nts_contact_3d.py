@@ -33,10 +33,10 @@ from __future__ import annotations
 from collections.abc import Mapping
 
 import numpy as np
-import scipy.sparse as sp
 
 from emcontact._typing import BoolArray, FloatArray, IntArray
 from emcontact.assembly.internal_force import ForceMode
+from emcontact.assembly.triplets import Triplets
 from emcontact.contact.nts_3d import (
     ProjectionError,
     nts_evaluate_3d,
@@ -253,28 +253,26 @@ class NodeToSegmentContact3D(SurfaceRows):
             return np.zeros(self.n_rows)
         return rows_sum(self._pair_values(self._local(q))[:, None], self._pair_rows, self.n_rows)
 
-    def jacobian(
-        self, q: FloatArray, t: float = 0.0, *, rows: BoolArray | None = None
-    ) -> sp.spmatrix:
+    def jacobian_rows(self, q: FloatArray, *, rows: BoolArray | None = None) -> Triplets:
         """G(q) = dPhi/dq. *Shape:* ``(n_rows, n_dofs)``."""
         if not self.has_pairs:
-            return self._empty()
-        return self._rows_matrix(self._pair_gradients(self._local(q))[:, None, :])
+            return self._no_rows()
+        return self._rows_triplets(self._pair_gradients(self._local(q))[:, None, :])
 
-    def force_matrix(
+    def force_rows(
         self, q_n: FloatArray, q_1: FloatArray, mode: ForceMode, *, rows: BoolArray | None = None
-    ) -> sp.spmatrix:
+    ) -> Triplets:
         """Discrete gradient (energy-momentum), G(q_{n+1/2}) (midpoint) or G(q_{n+1})."""
         if not self.has_pairs:
-            return self._empty()
+            return self._no_rows()
         g = force_rows(
             mode, self._local(q_n), self._local(q_1),
             lambda x: self._pair_values(x)[:, None], lambda x: self._pair_gradients(x)[:, None, :],
             3,
         )  # fmt: skip
-        return self._rows_matrix(g)
+        return self._rows_triplets(g)
 
-    def force_tangent(
+    def tangent_rows(
         self,
         q_n: FloatArray,
         q_1: FloatArray,
@@ -282,7 +280,7 @@ class NodeToSegmentContact3D(SurfaceRows):
         mode: ForceMode,
         *,
         rows: BoolArray | None = None,
-    ) -> sp.spmatrix | None:
+    ) -> Triplets | None:
         r"""d(F^T lam)/dq_{n+1} for the Newton matrix.
 
         :math:`\tfrac12\sum_A\lambda_A\nabla^2 g_A(z)` for the discrete gradient and the
@@ -296,7 +294,7 @@ class NodeToSegmentContact3D(SurfaceRows):
         lp = np.asarray(lam, dtype=np.float64)[self._pair_rows[:, 0]]
         loaded = np.flatnonzero(lp != 0.0)
         if loaded.size == 0:
-            return self._tangent_matrix(None, loaded, rows)
+            return self._tangent_triplets(None, loaded, rows)
         nodes = self._nodes[loaded]
         l1 = gather_pair_coordinates(q_1.reshape(-1, 3), nodes)
         try:
@@ -309,7 +307,7 @@ class NodeToSegmentContact3D(SurfaceRows):
             raise StepFailedError(
                 f"contact {self._label}: a slave node could not be projected onto its face"
             ) from exc
-        return self._tangent_matrix(k, loaded, rows)
+        return self._tangent_triplets(k, loaded, rows)
 
     # -- UnilateralConstraint ---------------------------------------------------------------
     def evaluable(self, q: FloatArray) -> BoolArray:

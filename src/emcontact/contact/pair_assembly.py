@@ -1,5 +1,10 @@
 """Scatter of per-pair constraint rows and tangents into global sparse matrices.
 
+The blocks hand their rows and tangents to the step as :class:`Triplets`, plain COO arrays:
+building a scipy matrix checks its indices on every construction, which costs more than the
+pair kernels themselves on small contact zones. :meth:`Triplets.tocoo` gives the scipy matrix
+for everything else.
+
 A contact block has ``n_rows`` scalar constraints (one per nonmortar / slave node). Each pair
 touches ``k`` nodes (``2 k`` dofs) and contributes to ``r`` rows (2 for a mortar pair, 1 for an
 NTS pair).
@@ -11,6 +16,12 @@ import numpy as np
 import scipy.sparse as sp
 
 from emcontact._typing import FloatArray, IntArray
+from emcontact.assembly.triplets import Triplets
+
+
+def _index_dtype(*sizes: int) -> type[np.signedinteger]:
+    """int32 where every index fits (what scipy would choose), else int64."""
+    return np.int32 if max(sizes, default=0) < np.iinfo(np.int32).max else np.int64
 
 
 def pair_dofs(pair_nodes: IntArray, dim: int = 2) -> IntArray:
@@ -19,10 +30,10 @@ def pair_dofs(pair_nodes: IntArray, dim: int = 2) -> IntArray:
     return (pair_nodes[:, :, None] * dim + np.arange(dim)[None, None, :]).reshape(n_p, k * dim)
 
 
-def rows_matrix(
+def rows_triplets(
     values: FloatArray, pair_rows: IntArray, dofs: IntArray, n_rows: int, n_dofs: int
-) -> sp.coo_matrix:
-    """Per-pair row blocks as a ``(n_rows, n_dofs)`` COO matrix (duplicates add up).
+) -> Triplets:
+    """Per-pair row blocks as ``(n_rows, n_dofs)`` triplets (duplicates add up).
 
     Args:
         values: Row blocks. *Shape:* ``(n_pairs, r, 2 k)``.
@@ -32,17 +43,31 @@ def rows_matrix(
         n_dofs: Columns.
     """
     _, r, c = values.shape
-    rows = np.repeat(pair_rows[:, :, None], c, axis=2)
-    cols = np.repeat(dofs[:, None, :], r, axis=1)
-    return sp.coo_matrix((values.ravel(), (rows.ravel(), cols.ravel())), shape=(n_rows, n_dofs))
+    dtype = _index_dtype(n_rows, n_dofs)
+    rows = np.repeat(pair_rows[:, :, None], c, axis=2).ravel().astype(dtype)
+    cols = np.repeat(dofs[:, None, :], r, axis=1).ravel().astype(dtype)
+    return Triplets(rows, cols, values.ravel(), (n_rows, n_dofs))
+
+
+def rows_matrix(
+    values: FloatArray, pair_rows: IntArray, dofs: IntArray, n_rows: int, n_dofs: int
+) -> sp.coo_matrix:
+    """:func:`rows_triplets` as a scipy COO matrix."""
+    return rows_triplets(values, pair_rows, dofs, n_rows, n_dofs).tocoo()
+
+
+def square_triplets(blocks: FloatArray, dofs: IntArray, n_dofs: int) -> Triplets:
+    """Per-pair square blocks ``(n_pairs, 2k, 2k)`` as ``(n_dofs, n_dofs)`` triplets."""
+    c = blocks.shape[1]
+    dtype = _index_dtype(n_dofs)
+    rows = np.repeat(dofs[:, :, None], c, axis=2).ravel().astype(dtype)
+    cols = np.repeat(dofs[:, None, :], c, axis=1).ravel().astype(dtype)
+    return Triplets(rows, cols, blocks.ravel(), (n_dofs, n_dofs))
 
 
 def square_matrix(blocks: FloatArray, dofs: IntArray, n_dofs: int) -> sp.coo_matrix:
-    """Per-pair square blocks ``(n_pairs, 2k, 2k)`` as a ``(n_dofs, n_dofs)`` COO matrix."""
-    c = blocks.shape[1]
-    rows = np.repeat(dofs[:, :, None], c, axis=2)
-    cols = np.repeat(dofs[:, None, :], c, axis=1)
-    return sp.coo_matrix((blocks.ravel(), (rows.ravel(), cols.ravel())), shape=(n_dofs, n_dofs))
+    """:func:`square_triplets` as a scipy COO matrix."""
+    return square_triplets(blocks, dofs, n_dofs).tocoo()
 
 
 def rows_sum(values: FloatArray, pair_rows: IntArray, n_rows: int) -> FloatArray:
@@ -52,4 +77,12 @@ def rows_sum(values: FloatArray, pair_rows: IntArray, n_rows: int) -> FloatArray
     return out
 
 
-__all__ = ["pair_dofs", "rows_matrix", "rows_sum", "square_matrix"]
+__all__ = [
+    "Triplets",
+    "pair_dofs",
+    "rows_matrix",
+    "rows_sum",
+    "rows_triplets",
+    "square_matrix",
+    "square_triplets",
+]

@@ -12,7 +12,9 @@ import numpy as np
 import scipy.sparse as sp
 
 from emcontact._typing import BoolArray, FloatArray, IntArray
-from emcontact.contact.pair_assembly import pair_dofs, rows_matrix, square_matrix
+from emcontact.assembly.internal_force import ForceMode
+from emcontact.assembly.triplets import Triplets
+from emcontact.contact.pair_assembly import pair_dofs, rows_triplets, square_triplets
 from emcontact.contact.pairs import gather_pair_coordinates
 from emcontact.contact.search import candidate_facet_pairs
 
@@ -101,22 +103,18 @@ class SurfaceRows:
         """Pair coordinates. *Shape:* ``(n_pairs, dim k)``."""
         return gather_pair_coordinates(q.reshape(-1, self._dim), self._nodes)
 
-    def _rows_matrix(self, g: FloatArray) -> sp.spmatrix:
-        """Per-pair gradient rows ``(n_pairs, r, dim k)`` as a ``(n_rows, n_dofs)`` matrix.
+    def _rows_triplets(self, g: FloatArray) -> Triplets:
+        """Per-pair gradient rows ``(n_pairs, r, dim k)`` as ``(n_rows, n_dofs)`` triplets.
 
-        The same matrix as :func:`emcontact.contact.pair_assembly.rows_matrix`; its row and
+        The same entries as :func:`emcontact.contact.pair_assembly.rows_triplets`; the row and
         column indices depend on the step's pairs only, so they are formed once per pair set.
         """
         index = self._row_index
         if index is None or index[0].size != g.size:
-            _, r, c = g.shape
-            dtype = (
-                np.int32 if max(self.n_rows, self._n_dofs) < np.iinfo(np.int32).max else np.int64
-            )
-            rows = np.repeat(self._pair_rows[:, :, None], c, axis=2).ravel().astype(dtype)
-            cols = np.repeat(self._dofs[:, None, :], r, axis=1).ravel().astype(dtype)
-            index = self._row_index = (rows, cols)
-        return sp.coo_matrix((g.ravel(), index), shape=(self.n_rows, self._n_dofs), copy=False)
+            t = rows_triplets(g, self._pair_rows, self._dofs, self.n_rows, self._n_dofs)
+            self._row_index = (t.row, t.col)
+            return t
+        return Triplets(index[0], index[1], g.ravel(), (self.n_rows, self._n_dofs))
 
     def _subset(self, rows: BoolArray | None) -> IntArray | None:
         """Pairs with a row in ``rows`` (None: all pairs)."""
@@ -130,16 +128,18 @@ class SurfaceRows:
             return self._local(q)
         return gather_pair_coordinates(q.reshape(-1, self._dim), self._nodes[pairs])
 
-    def _matrix(self, g: FloatArray, pairs: IntArray | None) -> sp.spmatrix:
-        """Row blocks ``g`` of the pairs ``pairs`` (None: all) as a ``(n_rows, n_dofs)`` matrix."""
+    def _triplets(self, g: FloatArray, pairs: IntArray | None) -> Triplets:
+        """Row blocks ``g`` of the pairs ``pairs`` (None: all) as ``(n_rows, n_dofs)`` triplets."""
         if pairs is None:
-            return self._rows_matrix(g)
-        return rows_matrix(g, self._pair_rows[pairs], self._dofs[pairs], self.n_rows, self._n_dofs)
+            return self._rows_triplets(g)
+        return rows_triplets(
+            g, self._pair_rows[pairs], self._dofs[pairs], self.n_rows, self._n_dofs
+        )
 
-    def _tangent_matrix(
+    def _tangent_triplets(
         self, k: FloatArray | None, loaded: IntArray, rows: BoolArray | None
-    ) -> sp.spmatrix | None:
-        """Square per-pair blocks ``k`` of the pairs ``loaded`` as a ``(n_dofs, n_dofs)`` matrix.
+    ) -> Triplets | None:
+        """Square per-pair blocks ``k`` of the pairs ``loaded`` as ``(n_dofs, n_dofs)`` triplets.
 
         With ``rows``, the other pairs of those rows get explicit zero blocks (their rows carry
         no multiplier, and the tangent is linear in the multipliers), so that the sparsity
@@ -158,10 +158,65 @@ class SurfaceRows:
                 loaded = np.concatenate([loaded, extra])
         if k is None or loaded.size == 0:
             return None
-        return square_matrix(k, self._dofs[loaded], self._n_dofs)
+        return square_triplets(k, self._dofs[loaded], self._n_dofs)
 
-    def _empty(self) -> sp.spmatrix:
-        return sp.csr_matrix((self.n_rows, self._n_dofs))
+    def _no_rows(self) -> Triplets:
+        return Triplets.empty((self.n_rows, self._n_dofs))
+
+    # -- the rows as triplets (the step's path) and as scipy matrices -----------------------
+    def jacobian_rows(self, q: FloatArray, *, rows: BoolArray | None = None) -> Triplets:
+        """G(q) = dPhi/dq as triplets; with ``rows`` only those rows need to be complete."""
+        raise NotImplementedError
+
+    def force_rows(
+        self, q_n: FloatArray, q_1: FloatArray, mode: ForceMode, *, rows: BoolArray | None = None
+    ) -> Triplets:
+        """Force direction matrix as triplets; ``rows`` restricts it as in :meth:`jacobian_rows`."""
+        raise NotImplementedError
+
+    def tangent_rows(
+        self,
+        q_n: FloatArray,
+        q_1: FloatArray,
+        lam: FloatArray,
+        mode: ForceMode,
+        *,
+        rows: BoolArray | None = None,
+    ) -> Triplets | None:
+        """d(F^T lam)/dq_{n+1} as triplets (None where there is none).
+
+        ``rows`` as in :meth:`force_tangent`.
+        """
+        raise NotImplementedError
+
+    def jacobian(
+        self, q: FloatArray, t: float = 0.0, *, rows: BoolArray | None = None
+    ) -> sp.spmatrix:
+        """G(q) = dPhi/dq (:meth:`jacobian_rows`). *Shape:* ``(n_rows, n_dofs)``."""
+        return self.jacobian_rows(q, rows=rows).tocoo()
+
+    def force_matrix(
+        self, q_n: FloatArray, q_1: FloatArray, mode: ForceMode, *, rows: BoolArray | None = None
+    ) -> sp.spmatrix:
+        """Force direction matrix (:meth:`force_rows`). *Shape:* ``(n_rows, n_dofs)``."""
+        return self.force_rows(q_n, q_1, mode, rows=rows).tocoo()
+
+    def force_tangent(
+        self,
+        q_n: FloatArray,
+        q_1: FloatArray,
+        lam: FloatArray,
+        mode: ForceMode,
+        *,
+        rows: BoolArray | None = None,
+    ) -> sp.spmatrix | None:
+        """d(F^T lam)/dq_{n+1} (:meth:`tangent_rows`), *shape* ``(n_dofs, n_dofs)``.
+
+        With ``rows``, the blocks of those rows' pairs are present (zero where the multipliers
+        vanish), so that the pattern depends on ``rows`` only.
+        """
+        T = self.tangent_rows(q_n, q_1, lam, mode, rows=rows)
+        return None if T is None else T.tocoo()
 
 
 class WeightedGapRows(SurfaceRows):

@@ -29,6 +29,7 @@ from emcontact._typing import BoolArray, FloatArray, IntArray
 from emcontact.assembly.internal_force import ForceMode
 from emcontact.assembly.sparsity import pattern_positions
 from emcontact.assembly.system import InternalForceAssembler, linear_combination
+from emcontact.assembly.triplets import Triplets
 from emcontact.constraints.nodal import NodalConstraint
 from emcontact.errors import SolverError
 from emcontact.integrators.base import Scheme, State, StepCoefficients
@@ -46,8 +47,8 @@ class _RowBlock:
     ``rows`` marks the enforced rows (None: all of them).
     """
 
-    F: sp.spmatrix
-    G: sp.spmatrix
+    F: sp.spmatrix | Triplets
+    G: sp.spmatrix | Triplets
     rows: BoolArray | None
 
 
@@ -98,25 +99,20 @@ def _csr_plan(
     return (size, rows.copy(), cols.copy(), k_slot, x_slot, indices, indptr)
 
 
-def _norm(x: FloatArray) -> float:
+def _norm(x: FloatArray | float) -> float:
     """Euclidean norm of a vector, bit for bit ``np.linalg.norm`` (which sums ``x.dot(x)``).
 
     Without its argument handling, which costs more than the sum on small models' vectors.
     """
-    return math.sqrt(float(x.dot(x)))
+    return math.sqrt(float(np.dot(x, x)))
 
 
-def _transpose_times(F: sp.spmatrix, lam: FloatArray) -> FloatArray:
-    """F^T lam, for a COO matrix without forming the transpose (same sums, same order).
-
-    ``F^T @ lam`` of a COO matrix accumulates data[k] lam[row[k]] into column col[k] for
-    k = 0, 1, ...; ``np.bincount`` does the same additions in the same order, without the cost
-    of the transposed matrix object (which dominates for the small contact blocks).
-    """
-    if not isinstance(F, sp.coo_matrix):
-        return np.asarray(F.T @ lam)
-    out = np.bincount(F.col, weights=F.data * lam[F.row], minlength=F.shape[1])
-    return np.asarray(out, dtype=np.float64)
+def _coo_parts(M: sp.spmatrix | Triplets) -> tuple[np.ndarray, np.ndarray, FloatArray]:
+    """Row, column and value arrays of a sparse matrix's entries, in its COO order."""
+    if isinstance(M, Triplets):
+        return M.row, M.col, M.data
+    Mc = M.tocoo()
+    return Mc.row, Mc.col, Mc.data
 
 
 def _check_finite(state: State) -> None:
@@ -201,7 +197,14 @@ class Stepper:
         active: BoolArray,
         t1: float,
         want_tangent: bool = True,
-    ) -> tuple[FloatArray, FloatArray, FloatArray, FloatArray, list[_RowBlock], list[sp.spmatrix]]:
+    ) -> tuple[
+        FloatArray,
+        FloatArray,
+        FloatArray,
+        FloatArray,
+        list[_RowBlock],
+        list[sp.spmatrix | Triplets],
+    ]:
         """Constraint forces, residuals, matrices and tangents of one Newton iterate.
 
         Returns F^T lambda of the bilateral and of the contact rows, Phi of the enforced rows and
@@ -232,15 +235,15 @@ class Stepper:
             c = blk.constraint
             lk = lam_c[sl]
             need = act | (lk != 0.0)  # rows whose force or Jacobian row is used below
-            F = c.force_matrix(q_n, q1, mode, rows=need)
-            f_k += _transpose_times(F, lk)
+            F = c.force_rows(q_n, q1, mode, rows=need)
+            f_k += F.transpose_times(lk)
             phis.append(c.values(q1)[act])
             tols.append(c.tolerance(q1, rel)[act])  # rows in their own units (e.g. gap x length)
             if want_tangent:
-                blocks.append(_RowBlock(F, c.jacobian(q1, rows=need), act))
+                blocks.append(_RowBlock(F, c.jacobian_rows(q1, rows=need), act))
                 # pattern by the enforced rows: the solver's analysis survives the first
                 # iterate of a newly enforced row, whose multiplier is still zero
-                T = c.force_tangent(q_n, q1, lk, mode, rows=need)
+                T = c.tangent_rows(q_n, q1, lk, mode, rows=need)
                 if T is not None:
                     Ts.append(T)
         phi = np.concatenate(phis) if phis else np.zeros(0)
@@ -249,7 +252,7 @@ class Stepper:
 
     def _newton_matrix(
         self, K: sp.csr_matrix, co: StepCoefficients, blocks: list[_RowBlock],
-        Ts: list[sp.coo_matrix], m: int,
+        Ts: list[sp.spmatrix | Triplets], m: int,
     ) -> tuple[sp.csr_matrix, float]:  # fmt: skip
         """The saddle-point matrix of the module docstring, assembled from COO triplets at once.
 
@@ -265,10 +268,10 @@ class Stepper:
         cols: list[IntArray] = []
         vals: list[FloatArray] = []
         for T in Ts:
-            Tc = T.tocoo()
-            rows.append(Tc.row)
-            cols.append(Tc.col)
-            vals.append(-w * Tc.data)
+            t_row, t_col, t_val = _coo_parts(T)
+            rows.append(t_row)
+            cols.append(t_col)
+            vals.append(-w * t_val)
         scale = 1.0
         if m:
             diag = k_vals[self._diag_pos]
@@ -276,8 +279,7 @@ class Stepper:
             offset = n
             for b in blocks:
                 for M, is_force in ((b.F, True), (b.G, False)):
-                    Mc = M.tocoo()
-                    r, c, v = Mc.row, Mc.col, Mc.data
+                    r, c, v = _coo_parts(M)
                     if b.rows is not None:
                         keep = b.rows[r]
                         rank = np.cumsum(b.rows) - 1

@@ -1,6 +1,6 @@
 """The CSR plan of the Newton matrix (stiffness storage plus extra triplets) against a plain
 COO sum, the brute-force twin: same pattern, same values, duplicates summed in order; and the
-transposed product of the contact blocks."""
+transposed product of the contact blocks' triplets."""
 
 from __future__ import annotations
 
@@ -8,7 +8,8 @@ import numpy as np
 import pytest
 import scipy.sparse as sp
 
-from emcontact.integrators.stepper import _csr_plan, _norm, _transpose_times
+from emcontact.assembly.triplets import Triplets
+from emcontact.integrators.stepper import _csr_plan, _norm
 
 
 @pytest.mark.parametrize("seed", range(5))
@@ -45,18 +46,20 @@ def test_plan_matches_a_coo_sum(seed: int) -> None:
     )
 
 
-def test_transpose_times_is_the_sparse_product_bit_for_bit() -> None:
-    # F^T lam of COO blocks (duplicates, empty rows) without the transposed matrix; other
-    # formats take the sparse product itself
+def test_triplets_transpose_times_is_the_sparse_product_bit_for_bit() -> None:
+    # A^T x of COO triplets (duplicates, empty rows) without the transposed matrix: the same
+    # sums in the same order as scipy's product; tocoo and toarray keep the entries
     rng = np.random.default_rng(11)
     for _ in range(100):
         nnz = int(rng.integers(0, 300))
-        r = rng.integers(0, 30, nnz)
-        c = rng.integers(0, 200, nnz)
-        F = sp.coo_matrix((rng.standard_normal(nnz), (r, c)), shape=(30, 200))
+        r = rng.integers(0, 30, nnz).astype(np.int32)
+        c = rng.integers(0, 200, nnz).astype(np.int32)
+        t = Triplets(r, c, rng.standard_normal(nnz), (30, 200))
+        F = t.tocoo()
         lam = rng.standard_normal(30) * (rng.random(30) < 0.5)
-        np.testing.assert_array_equal(_transpose_times(F, lam), F.T @ lam)
-        np.testing.assert_array_equal(_transpose_times(F.tocsr(), lam), F.tocsr().T @ lam)
+        np.testing.assert_array_equal(t.transpose_times(lam), F.T @ lam)
+        np.testing.assert_array_equal(t.toarray(), F.toarray())
+    assert not Triplets.empty((3, 4)).toarray().any()
 
 
 def test_norm_is_numpy_norm_bit_for_bit() -> None:
