@@ -8,13 +8,16 @@ spent in
 * ``factor`` and ``solve``: the sparse direct solver;
 * ``search``: the broad phase and the pair bookkeeping (``begin_step``, ``covers``);
 * ``segmentation``: values and row weights of the contact pairs (one real evaluation each);
-* ``gradients``: exact pair gradients (``jacobian``, ``force_matrix``: complex step);
-* ``hessians``: pair second derivatives for the Newton matrix (``force_tangent``);
+* ``gradients``: exact pair gradients (``jacobian(_rows)``, ``force_matrix`` / ``force_rows``:
+  complex step);
+* ``hessians``: pair second derivatives for the Newton matrix (``force_tangent`` /
+  ``tangent_rows``);
 * ``other``: everything else of the run (stepper, Newton matrix, outputs off).
 
 It prints the totals over the contact steps (steps with at least one active row), the Newton
-iterations there, the time per Newton iteration, and the ratio of everything but the
-factorisation to the factorisation (the project's target is <= 30 %).
+iterations there, the time per Newton iteration, the number of sparse analyses (done inside
+``factor`` whenever the pattern changed) and the ratio of everything but the factorisation to the
+factorisation (the project's target is <= 30 %).
 
 Run with ``python benchmarks/tori_contact.py [--end T] [--coarse]``; ``--coarse`` uses
 26 x 10 x 1 cells per torus.
@@ -42,6 +45,7 @@ from emcontact.solvers import linear
 TOTALS: dict[str, float] = defaultdict(float)
 CALLS: dict[str, int] = defaultdict(int)
 _ACTIVE: list[str] = []
+ANALYSES: list[float] = []
 
 
 def timed(owner: Any, name: str, label: str) -> None:
@@ -74,9 +78,20 @@ def instrument() -> None:
     timed(MortarContact3D, "covers", "search")
     timed(MortarContact3D, "values", "segmentation")
     timed(MortarContact3D, "weights", "segmentation")
-    timed(MortarContact3D, "jacobian", "gradients")
-    timed(MortarContact3D, "force_matrix", "gradients")
-    timed(MortarContact3D, "force_tangent", "hessians")
+    for name in ("jacobian", "jacobian_rows", "force_matrix", "force_rows"):
+        timed(MortarContact3D, name, "gradients")
+    for name in ("force_tangent", "tangent_rows"):
+        timed(MortarContact3D, name, "hessians")
+    # analyses happen inside factor (when the pattern changed): counted, not subtracted
+    analyse = linear._DirectSolverBase._analyse_prepared
+
+    @functools.wraps(analyse)
+    def counted(self: Any, A: Any) -> float:
+        dt: float = analyse(self, A)
+        ANALYSES.append(dt)
+        return dt
+
+    linear._DirectSolverBase._analyse_prepared = counted  # type: ignore[method-assign]
 
 
 def main() -> None:
@@ -121,6 +136,10 @@ def main() -> None:
             f"| {label} | {t:.2f} | {CALLS.get(label, 0)} | "
             f"{1e3 * t / max(its_all, 1):.1f} | {t / wall:.1%} |"
         )
+    print(
+        f"\nsparse analyses inside factor: {len(ANALYSES)} of {CALLS.get('factor', 0)} "
+        f"factorisations, {sum(ANALYSES):.2f} s"
+    )
     rest = wall - TOTALS["factor"]
     drift = float(np.abs(h["total_energy"] / h["total_energy"][0] - 1.0).max())
     print(

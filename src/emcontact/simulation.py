@@ -31,7 +31,7 @@ from emcontact.integrators.stepper import Stepper
 from emcontact.io.checkpoint import Checkpoint, CheckpointError, RunPosition, write_checkpoint
 from emcontact.model import Model
 from emcontact.output import RunOutput
-from emcontact.solvers.linear import make_linear_solver
+from emcontact.solvers.linear import SparseDirectSolver, make_linear_solver
 from emcontact.solvers.newton import NewtonOptions, StepFailedError, StepReport
 
 
@@ -217,6 +217,16 @@ def _stop_requests(enabled: bool) -> Iterator[Callable[[], bool]]:
             signal.signal(sig, h)
 
 
+def _factor_values(solver: SparseDirectSolver, stepper: Stepper) -> FloatArray | None:
+    """Values of the solver's factored matrix when the next step may reuse its factors."""
+    A = solver.factored_matrix
+    if stepper.reusable_factorisation is None or A is None:
+        return None
+    analysed = solver.analysed_matrix
+    assert analysed is not None and analysed.nnz == A.nnz  # factor() analyses new patterns
+    return np.asarray(A.data)
+
+
 def run(
     model: Model,
     scheme: Scheme,
@@ -296,6 +306,13 @@ def run(
             blk.constraint.restore_step_memory(memory)
         if resume_from.solver_analysis is not None:  # the solver state of the original run
             solver.analyse(resume_from.solver_analysis)
+            if resume_from.reuse_factorisation is not None:
+                assert resume_from.solver_factor is not None
+                A = resume_from.solver_analysis
+                solver.factor(
+                    sp.csr_matrix((resume_from.solver_factor, A.indices, A.indptr), shape=A.shape)
+                )
+                stepper.restore_reusable_factorisation(resume_from.reuse_factorisation)
         rows = output.resume(model, resume_from)
     k, work, control = position.nominal_steps, position.work, position.control
     pending = list(position.pending_segmentation)
@@ -338,6 +355,8 @@ def run(
                 checkpoint_every,
                 solver.analysed_matrix,
                 fingerprint,
+                reuse_factorisation=stepper.reusable_factorisation,
+                solver_factor=_factor_values(solver, stepper),
             ),
         )
 

@@ -383,3 +383,28 @@ def test_the_checkpoint_carries_the_scenario(tmp_path: Path) -> None:
     assert resume(b).completed
     assert (a / "history.csv").read_bytes() == (b / "history.csv").read_bytes()
     assert (a / "scenario.toml").read_bytes() == (b / "scenario.toml").read_bytes()
+
+
+def test_resume_reuses_the_same_factorisation_bit_for_bit(tmp_path: Path) -> None:
+    """After the impact the rings fly apart vibrating: those steps start from the last
+    factorisation of the Newton matrix. The checkpoint keeps it (with the matrix it factorised),
+    so the resumed steps solve with the same factors and the history is the same bit for bit."""
+    a, b = _copy_mid_run(_impact_dict("mortar", end=1.8), tmp_path, every=20, at=144)
+    ck = read_checkpoint(b)
+    assert ck.state.step == 140
+    assert ck.state.contact_active is not None and not ck.state.contact_active.any()
+    assert ck.reuse_factorisation is not None and ck.solver_factor is not None
+    assert (
+        ck.solver_analysis is not None and ck.solver_factor.shape == ck.solver_analysis.data.shape
+    )
+    assert resume(b).completed
+    assert (a / "history.csv").read_bytes() == (b / "history.csv").read_bytes()
+    # with reuse switched off nothing of the kind is kept
+    d = _impact_dict("mortar", end=1.55)
+    d["solver"] = {"reuse_factorisation": False}
+    (tmp_path / "off").mkdir()
+    a2, b2 = _copy_mid_run(d, tmp_path / "off", every=20, at=141)
+    ck2 = read_checkpoint(b2)
+    assert ck2.reuse_factorisation is None and ck2.solver_factor is None
+    assert resume(b2).completed
+    assert (a2 / "history.csv").read_bytes() == (b2 / "history.csv").read_bytes()

@@ -69,3 +69,41 @@ def test_hht_dissipates_energy() -> None:
     res = simulate(bar_2d("hht", dt=0.05, end=5.0))
     E = res.history["total_energy"]
     assert E[-1] < E[0] * (1 - 1e-4)
+
+
+@pytest.mark.parametrize("dim", [2, 3])
+def test_reused_factorisations_keep_the_balances_at_rounding_level(dim: int) -> None:
+    # the free flight steps solve with the factorisation of earlier iterates (linear
+    # convergence, tightened stopping rule) and conserve as the plain Newton iteration does;
+    # the 2D bar needs fewer factorisations, the strongly deforming 3D block (dt = 0.05) about
+    # as many (reuse contracts too slowly there, and the step factorises afresh)
+    from emcontact.solvers import linear
+
+    counts: dict[bool, int] = {}
+    drifts: dict[bool, float] = {}
+    original = linear._DirectSolverBase.factor
+    for reuse in (True, False):
+        calls = [0]
+
+        def counted(self, A, calls=calls):  # type: ignore[no-untyped-def]
+            calls[0] += 1
+            return original(self, A)
+
+        linear._DirectSolverBase.factor = counted  # type: ignore[method-assign]
+        try:
+            make = bar_2d if dim == 2 else block_3d
+            res = simulate(make("energy_momentum", "neo_hookean", dt=0.05, end=5.0,
+                                reuse_factorisation=reuse))  # fmt: skip
+        finally:
+            linear._DirectSolverBase.factor = original  # type: ignore[method-assign]
+        assert res.completed, res.message
+        counts[reuse] = calls[0]
+        drifts[reuse] = relative_drift(res.history["total_energy"])
+    print(f"\n{dim}D free flight: factorisations {counts[True]} (reuse) vs {counts[False]}, "
+          f"energy drift {drifts[True]:.1e} vs {drifts[False]:.1e} (tol {E_TOL:.0e})")  # fmt: skip
+    if dim == 2:
+        assert counts[True] < 0.8 * counts[False]
+    else:
+        assert counts[True] <= 1.1 * counts[False]
+    assert drifts[True] <= E_TOL and drifts[False] <= E_TOL
+    assert drifts[True] <= 10.0 * max(drifts[False], 1e-14)  # the same rounding level

@@ -35,7 +35,13 @@ from emcontact.errors import SolverError
 from emcontact.integrators.base import Scheme, State, StepCoefficients
 from emcontact.model import Model
 from emcontact.solvers.linear import SparseDirectSolver
-from emcontact.solvers.newton import NewtonOptions, StepFailedError, StepReport
+from emcontact.solvers.newton import (
+    REUSE_CONTRACTION,
+    REUSE_TIGHTENING,
+    NewtonOptions,
+    StepFailedError,
+    StepReport,
+)
 
 _ROUNDING = 100.0 * np.finfo(np.float64).eps
 
@@ -97,6 +103,9 @@ def _csr_plan(
     indptr = np.zeros(size + 1, dtype=np.int32)
     indptr[1:] = np.cumsum(np.bincount(u_rows, minlength=size))
     return (size, rows.copy(), cols.copy(), k_slot, x_slot, indices, indptr)
+
+
+_EPS = float(np.finfo(np.float64).eps)
 
 
 def _norm(x: FloatArray | float) -> float:
@@ -166,6 +175,25 @@ class Stepper:
         # how the triplets of the last Newton matrix map onto CSR storage (reused while the
         # triplet pattern repeats, i.e. for every iteration of one Newton solve)
         self._csr_plan: _CsrPlan | None = None
+        # (c_M, w) of the Newton matrix whose factorisation the solver holds, when later steps
+        # may reuse it (no constraint rows enforced); None otherwise
+        self._reuse_key: tuple[float, float] | None = None
+
+    # -- factorisation reuse ----------------------------------------------------------------
+    @property
+    def reusable_factorisation(self) -> tuple[float, float] | None:
+        """(c_M, w) of the Newton matrix whose factorisation the solver holds for later steps.
+
+        None when the next step starts with a new factorisation. A checkpoint keeps it with
+        the solver's factored matrix, so that a resumed run reuses the same factors.
+        """
+        return self._reuse_key
+
+    def restore_reusable_factorisation(self, key: tuple[float, float] | None) -> None:
+        """Mark the solver's current factorisation as reusable (``key``) or not (None)."""
+        if key is not None and self.solver.factored_matrix is None:
+            raise ValueError("no factorisation to reuse")
+        self._reuse_key = None if key is None else (float(key[0]), float(key[1]))
 
     # -- contact helpers --------------------------------------------------------------------
     def _contact_slices(self) -> list[slice]:
@@ -335,7 +363,26 @@ class Stepper:
         self, state: State, co: StepCoefficients, dt: float, d: FloatArray, lam: FloatArray,
         lam_c: FloatArray, active: BoolArray,
     ) -> _Solution:  # fmt: skip
-        """Newton with a fixed active set."""
+        """Newton with a fixed active set.
+
+        An attempt that may reuse an earlier factorisation and fails is repeated once from the
+        same start with a new factorisation in every iteration, so that reuse never fails a
+        step the plain iteration solves; the iterations of both attempts are counted.
+        """
+        try:
+            return self._newton_attempt(state, co, dt, d, lam, lam_c, active, True)
+        except StepFailedError as exc:
+            if not exc.after_reuse:
+                raise
+            spent = exc.iterations
+        sol = self._newton_attempt(state, co, dt, d, lam, lam_c, active, False)
+        return dataclasses.replace(sol, iterations=sol.iterations + spent)
+
+    def _newton_attempt(
+        self, state: State, co: StepCoefficients, dt: float, d: FloatArray, lam: FloatArray,
+        lam_c: FloatArray, active: BoolArray, allow_reuse: bool,
+    ) -> _Solution:  # fmt: skip
+        """One Newton iteration to convergence (see :meth:`_newton`)."""
         sch = self.scheme
         t1 = state.t + dt
         n = self.model.n_dofs
@@ -349,84 +396,124 @@ class Stepper:
         R_prev = np.inf
         R_prev_stalled_ok = False
         it = 0
+        # A step without enforced rows may solve with the factorisation of an earlier iterate
+        # (this step's or an earlier one's, same c_M and w) while R falls fast enough; it then
+        # converges linearly and iterates on to the rounding level (tightened tolerances).
+        key = (co.c_mass, co.w_new)
+        can_reuse = (
+            allow_reuse
+            and opts.reuse_factorisation
+            and sch.is_dynamic
+            and m_b == 0
+            and not active.any()
+        )
+        # fixed steps land on the nominal times, so dt (and c_M) differ at rounding level
+        old = self._reuse_key
+        use_old = (
+            can_reuse
+            and old is not None
+            and all(abs(a - b) <= 1e-8 * max(abs(a), abs(b)) for a, b in zip(old, key, strict=True))
+        )
+        reused = False  # some increment of this attempt came from a reused factorisation
         # the last evaluation of a converging iteration needs no tangent: once the increment is
         # small, evaluate the residual alone first and assemble the tangent only if needed
-        want_tangent = True
-        while True:
-            q1 = state.q + d
-            f_int, K, bad = self.assembler.assemble(sch.force_mode, u_n, u_n + d, want_tangent)
-            if bad is not None:
-                raise StepFailedError(f"inverted element in body {bad.body!r}, cell {bad.cell}")
-            inertia = co.c_mass * (self.model.mass @ (d - co.d_hat)) if co.c_mass else 0.0
-            f_b, f_k, phi, phi_tol, blocks, Ts = self._constraint_terms(
-                state.q, q1, lam, lam_c, active, t1, want_tangent
-            )
-            R = inertia + co.w_new * (f_int - f_ext - f_b - f_k)
-            if r_old is not None:
-                R = R + co.w_old * r_old
-            if not np.all(np.isfinite(R)):
-                raise StepFailedError("non-finite residual")
-            R_norm = _norm(R)
-            f_ref = max(
-                _norm(inertia) if co.c_mass else 0.0,
-                _norm(f_int),
-                _norm(f_ext),
-                _norm(f_b + f_k),
-            )
-            m = phi.shape[0]
-            phi_norm = _norm(phi) if m else 0.0
-            # R cannot be resolved below the rounding error of its own evaluation: with
-            # c_M ~ 1/dt^2 the inertia term is a difference of terms of size c_M |M| |d|, and
-            # f_int carries about |K| eps |u| from the rounding of the nodal positions
-            noise = _ROUNDING * (
-                co.c_mass * _norm(self._mass_rows * (np.abs(d) + np.abs(co.d_hat)))
-                + f_ref
-                + co.w_new * self._k_scale * float(np.abs(u_n + d).max(initial=0.0))
-            )
-            res_ok = R_norm <= max(opts.residual_tolerance * f_ref, noise)
-            phi_ok = bool(np.all(np.abs(phi) <= phi_tol)) if m else True
-            # the predictor itself counts as converged when R is at rounding level there
-            inc_ok = dq_norm <= opts.increment_tolerance * self._L or (it == 0 and R_norm <= noise)
-            # at the floating-point floor (positions carry eps |x|) R stops decreasing while
-            # the increments are already below tolerance: that iterate is converged
-            stalled = (
-                it >= 2
-                and R_norm >= 0.5 * R_prev
-                and R_prev_stalled_ok
-                and R_norm <= 1e3 * max(opts.residual_tolerance * f_ref, noise)
-            )
-            if (res_ok or stalled) and phi_ok and inc_ok:
-                break
-            if not want_tangent:
-                want_tangent = True
-                continue
-            R_prev_stalled_ok = dq_norm <= opts.increment_tolerance * self._L
-            R_prev = R_norm
-            if it >= opts.max_iterations:
-                raise StepFailedError(
-                    f"Newton did not converge in {it} iterations "
-                    f"(|R| = {R_norm:.3e}, F_ref = {f_ref:.3e}, |Phi| = {phi_norm:.3e})"
+        want_tangent = not use_old
+        try:
+            while True:
+                q1 = state.q + d
+                f_int, K, bad = self.assembler.assemble(sch.force_mode, u_n, u_n + d, want_tangent)
+                if bad is not None:
+                    raise StepFailedError(f"inverted element in body {bad.body!r}, cell {bad.cell}")
+                inertia = co.c_mass * (self.model.mass @ (d - co.d_hat)) if co.c_mass else 0.0
+                f_b, f_k, phi, phi_tol, blocks, Ts = self._constraint_terms(
+                    state.q, q1, lam, lam_c, active, t1, want_tangent
                 )
-            assert K is not None
-            A, scale = self._newton_matrix(K, co, blocks, Ts, m)
-            rhs = -np.concatenate([R, scale * phi]) if m else -R
-            try:
-                self.solver.factor(A)
-                dx = self.solver.solve(rhs)
-            except SolverError as exc:
-                raise StepFailedError(str(exc)) from exc
-            if not np.all(np.isfinite(dx)):
-                raise StepFailedError("Newton diverged: non-finite increment")
-            dq = dx[:n]
-            d = d + dq
-            if m_b:
-                lam = lam + scale * dx[n : n + m_b]
-            if m > m_b:
-                lam_c = lam_c.copy()
-                lam_c[active] += scale * dx[n + m_b :]
-            dq_norm = _norm(dq)
-            it += 1
-            want_tangent = dq_norm > 10.0 * opts.increment_tolerance * self._L
+                R = inertia + co.w_new * (f_int - f_ext - f_b - f_k)
+                if r_old is not None:
+                    R = R + co.w_old * r_old
+                if not np.all(np.isfinite(R)):
+                    raise StepFailedError("non-finite residual")
+                R_norm = _norm(R)
+                f_ref = max(
+                    _norm(inertia) if co.c_mass else 0.0,
+                    _norm(f_int),
+                    _norm(f_ext),
+                    _norm(f_b + f_k),
+                )
+                m = phi.shape[0]
+                phi_norm = _norm(phi) if m else 0.0
+                # R cannot be resolved below the rounding error of its own evaluation: with
+                # c_M ~ 1/dt^2 the inertia term is a difference of terms of size c_M |M| |d|, and
+                # f_int carries about |K| eps |u| from the rounding of the nodal positions
+                noise = _ROUNDING * (
+                    co.c_mass * _norm(self._mass_rows * (np.abs(d) + np.abs(co.d_hat)))
+                    + f_ref
+                    + co.w_new * self._k_scale * float(np.abs(u_n + d).max(initial=0.0))
+                )
+                tight = REUSE_TIGHTENING if reused else 1.0
+                res_ok = R_norm <= max(tight * opts.residual_tolerance * f_ref, noise)
+                phi_ok = bool(np.all(np.abs(phi) <= phi_tol)) if m else True
+                # the predictor itself counts as converged when R is at rounding level there
+                inc_tol = opts.increment_tolerance * self._L
+                if reused:  # down to the rounding level of the positions, not below it
+                    inc_tol = max(tight * inc_tol, 10.0 * _EPS * _norm(q1))
+                inc_ok = dq_norm <= inc_tol or (it == 0 and R_norm <= noise)
+                # at the floating-point floor (positions carry eps |x|) R stops decreasing while
+                # the increments are already below tolerance: that iterate is converged (with the
+                # tightened bound after a reused factorisation, whose iteration may also stall
+                # because its matrix is stale)
+                stalled = (
+                    it >= 2
+                    and R_norm >= 0.5 * R_prev
+                    and R_prev_stalled_ok
+                    and R_norm <= 1e3 * max(tight * opts.residual_tolerance * f_ref, noise)
+                )
+                if (res_ok or stalled) and phi_ok and inc_ok:
+                    break
+                if use_old and it > 0 and R_norm > REUSE_CONTRACTION * R_prev:
+                    use_old = False  # too slow: factorise afresh at this iterate
+                if not want_tangent and not use_old:
+                    want_tangent = True
+                    continue
+                R_prev_stalled_ok = dq_norm <= opts.increment_tolerance * self._L
+                R_prev = R_norm
+                if it >= opts.max_iterations:
+                    raise StepFailedError(
+                        f"Newton did not converge in {it} iterations "
+                        f"(|R| = {R_norm:.3e}, F_ref = {f_ref:.3e}, |Phi| = {phi_norm:.3e})"
+                    )
+                try:
+                    if use_old:  # the factorisation of an earlier iterate
+                        scale = 1.0  # no multiplier rows
+                        dx = self.solver.solve(-R)
+                        reused = True
+                    else:
+                        assert K is not None
+                        A, scale = self._newton_matrix(K, co, blocks, Ts, m)
+                        rhs = -np.concatenate([R, scale * phi]) if m else -R
+                        self._reuse_key = None
+                        self.solver.factor(A)
+                        self._reuse_key = key if can_reuse else None
+                        use_old = can_reuse  # the next iterates solve with this factorisation
+                        dx = self.solver.solve(rhs)
+                except SolverError as exc:
+                    raise StepFailedError(str(exc)) from exc
+                if not np.all(np.isfinite(dx)):
+                    raise StepFailedError("Newton diverged: non-finite increment")
+                dq = dx[:n]
+                d = d + dq
+                if m_b:
+                    lam = lam + scale * dx[n : n + m_b]
+                if m > m_b:
+                    lam_c = lam_c.copy()
+                    lam_c[active] += scale * dx[n + m_b :]
+                dq_norm = _norm(dq)
+                it += 1
+                want_tangent = not use_old and dq_norm > 10.0 * opts.increment_tolerance * self._L
+        except StepFailedError as exc:
+            exc.after_reuse = reused
+            exc.iterations = it
+            raise
         work = float((f_ext + f_b) @ d)
         return _Solution(d, lam, lam_c, it, R_norm, f_ref, phi_norm, work)
 

@@ -88,6 +88,10 @@ class Checkpoint:
             matching and scaling depend on its values; the resumed solver analyses it again).
         model_sha256: Fingerprint of the model (reference mesh, cells, mass): a resume whose
             rebuilt model differs (a mesh file changed) is refused.
+        reuse_factorisation: (c_M, w) of the Newton matrix whose factorisation the next step
+            may start from (None: it starts with a new one).
+        solver_factor: Values of the matrix of that factorisation, on the pattern of
+            ``solver_analysis`` (the resumed solver factorises it again).
         scenario_text: The run's ``scenario.toml`` (read back from the checkpoint; empty when
             the run folder had none when the checkpoint was written).
     """
@@ -102,6 +106,8 @@ class Checkpoint:
     solver_analysis: sp.csr_matrix | None = None
     model_sha256: str = ""
     scenario_text: str = ""
+    reuse_factorisation: tuple[float, float] | None = None
+    solver_factor: FloatArray | None = None
 
 
 def file_sha256(path: Path) -> str:
@@ -155,6 +161,10 @@ def write_checkpoint(run_dir: Path, ck: Checkpoint) -> Path:
         arrays["solver.indices"] = A.indices
         arrays["solver.indptr"] = A.indptr
         arrays["solver.shape"] = np.array(A.shape, dtype=np.int64)
+        if ck.reuse_factorisation is not None and ck.solver_factor is not None:
+            if ck.solver_factor.shape != A.data.shape:
+                raise ValueError("the factored matrix must have the pattern of the analysis")
+            arrays["solver.factor_data"] = ck.solver_factor
     if ck.output is not None and ck.output.frames:
         arrays["frames.t"] = np.array([t for t, _ in ck.output.frames])
         arrays["frames.x"] = np.stack([x for _, x in ck.output.frames])
@@ -188,6 +198,8 @@ def write_checkpoint(run_dir: Path, ck: Checkpoint) -> Path:
     scenario_file = Path(run_dir) / "scenario.toml"
     if scenario_file.is_file():
         meta["scenario"] = scenario_file.read_text(encoding="utf-8")
+    if ck.reuse_factorisation is not None and "solver.factor_data" in arrays:
+        meta["reuse_factorisation"] = [float(x) for x in ck.reuse_factorisation]
     if p.control is not None:
         meta["control"] = {
             "step": p.control.step,
@@ -253,6 +265,16 @@ def _check_meta(meta: dict[str, Any], path: Path) -> None:
     for name in ("arrays_sha256", "scenario_sha256", "model_sha256"):
         if not isinstance(meta[name], str):
             raise CheckpointError(f"{path}: {name} must be a string")
+    if "reuse_factorisation" in meta:
+        key = meta["reuse_factorisation"]
+        ok = (
+            isinstance(key, list)
+            and len(key) == 2
+            and all(isinstance(x, int | float) and not isinstance(x, bool) for x in key)
+            and all(np.isfinite(x) for x in key)
+        )
+        if not ok:
+            raise CheckpointError(f"{path}: damaged reuse_factorisation {key!r}")
 
 
 def has_checkpoint(run_dir: Path) -> bool:
@@ -324,6 +346,16 @@ def read_checkpoint(run_dir: Path) -> Checkpoint:
                 (arrays["solver.data"], arrays["solver.indices"], arrays["solver.indptr"]),
                 shape=tuple(int(n) for n in arrays["solver.shape"]),
             )
+        reuse = None
+        factor = None
+        if "reuse_factorisation" in meta:
+            if analysis is None or "solver.factor_data" not in arrays:
+                raise ValueError("reuse_factorisation without the solver's matrices")
+            factor = np.asarray(arrays["solver.factor_data"], dtype=np.float64)
+            if factor.shape != analysis.data.shape or not np.all(np.isfinite(factor)):
+                raise ValueError("solver.factor_data does not fit the analysed pattern")
+            k0, k1 = meta["reuse_factorisation"]
+            reuse = (float(k0), float(k1))
         return Checkpoint(
             state,
             position,
@@ -335,6 +367,8 @@ def read_checkpoint(run_dir: Path) -> Checkpoint:
             analysis,
             str(meta["model_sha256"]),
             str(meta.get("scenario", "")),
+            reuse,
+            factor,
         )
     except (KeyError, TypeError, ValueError) as exc:
         raise CheckpointError(f"{toml_path}: damaged checkpoint ({exc!r})") from None

@@ -327,7 +327,11 @@ def run_settings(scenario: Scenario) -> RunSettings:
         output_every=sim.output_every,
         segmentation_times=sim.segmentation_times,
         newton=NewtonOptions(
-            sol.residual_tolerance, sol.increment_tolerance, sol.max_iterations, sol.max_step_cuts
+            sol.residual_tolerance,
+            sol.increment_tolerance,
+            sol.max_iterations,
+            sol.max_step_cuts,
+            sol.reuse_factorisation,
         ),
         linear_solver=sol.linear_solver.value,
         contact_tolerance=sol.contact_tolerance,

@@ -388,6 +388,10 @@ class SolverSpec:
         max_active_set_iterations: Contact active-set updates per step, 1..1000.
         contact_tolerance: Relative tolerance for gap admissibility in the KKT check of the
             contact constraints (relative to the model size), 0 < x < 1.
+        reuse_factorisation: Let later steps of a dynamic run without enforced constraint rows
+            start from the last factorisation of the Newton matrix (a fresh one is made
+            whenever the residual falls by less than a factor 10 per iteration); such steps
+            iterate to the rounding level. false: a new factorisation every iteration.
     """
 
     linear_solver: LinearSolverChoice = LinearSolverChoice.AUTO
@@ -397,6 +401,7 @@ class SolverSpec:
     max_step_cuts: int = 4
     max_active_set_iterations: int = 25
     contact_tolerance: float = 1e-10
+    reuse_factorisation: bool = True
 
     def __post_init__(self) -> None:
         _set(
@@ -420,6 +425,10 @@ class SolverSpec:
             "contact_tolerance",
             check_float(self.contact_tolerance, "contact_tolerance", gt=0.0, lt=1.0),
         )
+        if not isinstance(self.reuse_factorisation, bool):
+            raise bad_value(
+                "reuse_factorisation", "expected true or false", self.reuse_factorisation
+            )
 
 
 # --------------------------------------------------------------------------------------------

@@ -161,6 +161,11 @@ class SparseDirectSolver(Protocol):
         """The matrix of the current analysis (None before the first); see the base class."""
         ...
 
+    @property
+    def factored_matrix(self) -> csr_matrix | None:
+        """The matrix of the current factorisation (None before the first)."""
+        ...
+
     def close(self) -> None:
         """Release the factorisation and any memory held by the backend."""
         ...
@@ -334,6 +339,15 @@ class _DirectSolverBase:
         uninterrupted one bit for bit.
         """
         return self._analysed
+
+    @property
+    def factored_matrix(self) -> csr_matrix | None:
+        """The matrix of the current factorisation (None before the first, or after a failed one).
+
+        Factorising it again after analysing :attr:`analysed_matrix` restores the solver's
+        factors bit for bit (a resumed run whose next step reuses them).
+        """
+        return self._A
 
     def close(self) -> None:
         """Release the analysis, the factorisation and any backend memory (idempotent)."""

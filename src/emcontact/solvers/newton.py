@@ -32,12 +32,28 @@ class NewtonOptions:
         increment_tolerance: Relative position tolerance.
         max_iterations: Newton iterations before the step counts as failed.
         max_step_cuts: How many times a failed step is retried with half the step.
+        reuse_factorisation: Let a dynamic step without enforced constraint rows solve with
+            the last factorisation of the Newton matrix (made at an earlier iterate, possibly
+            of an earlier step) while the residual falls by at least :data:`REUSE_CONTRACTION`
+            per iteration, and factorise afresh otherwise. Such a step converges linearly, so
+            its tolerances are tightened by :data:`REUSE_TIGHTENING`: it ends at the rounding
+            level, as the quadratic iteration does, and the balances stay exact.
     """
 
     residual_tolerance: float = 1e-10
     increment_tolerance: float = 1e-10
     max_iterations: int = 30
     max_step_cuts: int = 4
+    reuse_factorisation: bool = True
+
+
+REUSE_CONTRACTION: float = 0.1
+"""A reused factorisation is kept while each iteration reduces ||R|| at least this much."""
+
+REUSE_TIGHTENING: float = 1e-5
+"""Factor on both tolerances for a step that solved with a reused factorisation: the linear
+iteration stops at about the accuracy the quadratic one reaches in its last iteration (measured
+on ``rings``: energy drift 3.6e-13 with it, 6e-10 without it)."""
 
 
 @dataclass(frozen=True, slots=True)
@@ -72,11 +88,26 @@ class StepReport:
 
 
 class StepFailedError(Exception):
-    """A step did not converge (internal: triggers a step cut)."""
+    """A step did not converge (internal: triggers a step cut).
+
+    Attributes:
+        reason: What went wrong.
+        after_reuse: The failed iteration had solved with a reused factorisation (the step
+            then tries once more with new factorisations).
+        iterations: Linear solves the failed iteration made.
+    """
 
     def __init__(self, reason: str) -> None:
         self.reason = reason
+        self.after_reuse = False
+        self.iterations = 0
         super().__init__(reason)
 
 
-__all__ = ["NewtonOptions", "StepFailedError", "StepReport"]
+__all__ = [
+    "REUSE_CONTRACTION",
+    "REUSE_TIGHTENING",
+    "NewtonOptions",
+    "StepFailedError",
+    "StepReport",
+]

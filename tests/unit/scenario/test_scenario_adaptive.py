@@ -66,3 +66,15 @@ def test_step_control_halves_grows_and_lands_on_the_end() -> None:
     assert StepControl(0.04).next_step(0.0, 0.045, rule) == pytest.approx(0.045)
     # ... or, when that is longer than max_step, two equal halves
     assert c.next_step(0.0, 0.085, rule) == pytest.approx(0.0425)
+
+
+def test_reuse_factorisation_key_is_a_boolean_passed_to_newton() -> None:
+    d = scenario_to_dict(load_scenario("free_flight_2d"))
+    assert d["solver"]["reuse_factorisation"] is True  # the default
+    d["solver"]["reuse_factorisation"] = "no"
+    with pytest.raises(ScenarioError) as err:
+        scenario_from_dict(d)
+    assert err.value.key == "solver.reuse_factorisation"
+    assert "expected true or false" in str(err.value)
+    d["solver"]["reuse_factorisation"] = False
+    assert run_settings(scenario_from_dict(d)).newton.reuse_factorisation is False
