@@ -44,6 +44,7 @@ and one step (``--slow-rounds``, ``--slow-steps``).
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import functools
 import gc
 import statistics
@@ -346,9 +347,8 @@ def measure_backend(
     # (f): full steps; the time inside them spent in assemble, factor and solve is recorded,
     # what remains is the stepper's own work
     timed_asm: Any = TimedAssembler(ops.asm)
-    stepper = Stepper(
-        ops.model, problem.scheme, solver, problem.settings.newton, assembler=timed_asm
-    )
+    plain = dataclasses.replace(problem.settings.newton, reuse_factorisation=False)
+    stepper = Stepper(ops.model, problem.scheme, solver, plain, assembler=timed_asm)
     keys = (
         "step",
         "iterations",
@@ -379,6 +379,20 @@ def measure_backend(
         res["in_factor"].append(t_fac)
         res["in_solve"].append(t_sol)
         res["in_rest"].append(t_step - timed_asm.seconds - t_fac - t_sol)
+    # (g): the same steps with factorisation reuse (the default): the first step factorises,
+    # the later ones start from its factorisation
+    reuse = Stepper(ops.model, problem.scheme, solver, problem.settings.newton)
+    for k in ("reuse_step", "reuse_iterations", "reuse_factors"):
+        res[k] = []
+    reuse.step(ops.state, dt)
+    for _ in range(n_steps):
+        before_f = st.n_factor
+        gc.collect()
+        t0 = time.perf_counter()
+        _new, rep = reuse.step(ops.state, dt)
+        res["reuse_step"].append(time.perf_counter() - t0)
+        res["reuse_iterations"].append(rep.iterations)
+        res["reuse_factors"].append(st.n_factor - before_f)
     solver.close()
     return res
 
@@ -485,6 +499,12 @@ def print_table(results: list[dict[str, Any]]) -> None:
         ],
     )
     line("steps timed", [f"{len(r['step'])}" for r in results])
+    print()
+    print("  (g) the same steps reusing the last factorisation (the default; median, ms):")
+    line("", names)
+    line("step", ms("reuse_step"))
+    line("Newton iterations", [f"{statistics.median(r['reuse_iterations']):g}" for r in results])
+    line("factorisations per step", [f"{statistics.median(r['reuse_factors']):g}" for r in results])
 
 
 def main() -> None:

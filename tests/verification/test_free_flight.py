@@ -74,9 +74,9 @@ def test_hht_dissipates_energy() -> None:
 @pytest.mark.parametrize("dim", [2, 3])
 def test_reused_factorisations_keep_the_balances_at_rounding_level(dim: int) -> None:
     # the free flight steps solve with the factorisation of earlier iterates (linear
-    # convergence, tightened stopping rule) and conserve as the plain Newton iteration does;
-    # the 2D bar needs fewer factorisations, the strongly deforming 3D block (dt = 0.05) about
-    # as many (reuse contracts too slowly there, and the step factorises afresh)
+    # convergence, tightened stopping rule) and conserve as the plain Newton iteration does,
+    # with fewer factorisations (on the strongly deforming 3D block, dt = 0.05, a reused start
+    # often contracts too slowly: the step then factorises afresh, and so does the next one)
     from emcontact.solvers import linear
 
     counts: dict[bool, int] = {}
@@ -101,9 +101,6 @@ def test_reused_factorisations_keep_the_balances_at_rounding_level(dim: int) -> 
         drifts[reuse] = relative_drift(res.history["total_energy"])
     print(f"\n{dim}D free flight: factorisations {counts[True]} (reuse) vs {counts[False]}, "
           f"energy drift {drifts[True]:.1e} vs {drifts[False]:.1e} (tol {E_TOL:.0e})")  # fmt: skip
-    if dim == 2:
-        assert counts[True] < 0.8 * counts[False]
-    else:
-        assert counts[True] <= 1.1 * counts[False]
+    assert counts[True] < (0.8 if dim == 2 else 0.95) * counts[False]
     assert drifts[True] <= E_TOL and drifts[False] <= E_TOL
     assert drifts[True] <= 10.0 * max(drifts[False], 1e-14)  # the same rounding level

@@ -106,6 +106,7 @@ def _csr_plan(
 
 
 _EPS = float(np.finfo(np.float64).eps)
+INC_FLOOR = 1.0  # the increment bound of a reused step: not below eps |q_{n+1}|
 
 
 def _norm(x: FloatArray | float) -> float:
@@ -415,6 +416,8 @@ class Stepper:
             and all(abs(a - b) <= 1e-8 * max(abs(a), abs(b)) for a, b in zip(old, key, strict=True))
         )
         reused = False  # some increment of this attempt came from a reused factorisation
+        started_old = use_old  # the first solve uses the factorisation of an earlier step
+        slow_start = False  # ... and it contracted too slowly
         # the last evaluation of a converging iteration needs no tangent: once the increment is
         # small, evaluate the residual alone first and assemble the tangent only if needed
         want_tangent = not use_old
@@ -456,7 +459,7 @@ class Stepper:
                 # the predictor itself counts as converged when R is at rounding level there
                 inc_tol = opts.increment_tolerance * self._L
                 if reused:  # down to the rounding level of the positions, not below it
-                    inc_tol = max(tight * inc_tol, 10.0 * _EPS * _norm(q1))
+                    inc_tol = max(tight * inc_tol, INC_FLOOR * _EPS * _norm(q1))
                 inc_ok = dq_norm <= inc_tol or (it == 0 and R_norm <= noise)
                 # at the floating-point floor (positions carry eps |x|) R stops decreasing while
                 # the increments are already below tolerance: that iterate is converged (with the
@@ -472,6 +475,7 @@ class Stepper:
                     break
                 if use_old and it > 0 and R_norm > REUSE_CONTRACTION * R_prev:
                     use_old = False  # too slow: factorise afresh at this iterate
+                    slow_start = slow_start or (started_old and it == 1)
                 if not want_tangent and not use_old:
                     want_tangent = True
                     continue
@@ -514,6 +518,8 @@ class Stepper:
             exc.after_reuse = reused
             exc.iterations = it
             raise
+        if slow_start:  # the last step's factorisation did not pay: the next step starts afresh
+            self._reuse_key = None
         work = float((f_ext + f_b) @ d)
         return _Solution(d, lam, lam_c, it, R_norm, f_ref, phi_norm, work)
 
