@@ -489,8 +489,8 @@ class Stepper:
                 try:
                     if use_old:  # the factorisation of an earlier iterate
                         scale = 1.0  # no multiplier rows
-                        dx = self.solver.solve(-R)
                         reused = True
+                        dx = self.solver.solve(-R)
                     else:
                         assert K is not None
                         A, scale = self._newton_matrix(K, co, blocks, Ts, m)
