@@ -40,6 +40,11 @@ PARALLEL_MIN_CELLS = 2000
 """Bodies with fewer cells are assembled serially (thread start-up would dominate)."""
 
 
+def parallel_chunks(n_cells: int) -> int:
+    """Chunks of consecutive cells for a parallel cell loop: 4 per numba thread, at least 1."""
+    return max(1, min(n_cells, 4 * get_num_threads()))
+
+
 class ForceMode(IntEnum):
     """Which configuration(s) the internal force is evaluated at."""
 
@@ -288,7 +293,7 @@ def element_forces(
             fe, ke, status,
         )  # fmt: skip
         return
-    n_chunks = max(1, min(dNdX.shape[0], 4 * get_num_threads()))
+    n_chunks = parallel_chunks(dNdX.shape[0])
     _element_forces_parallel(
         mode, model, lam, mu, cells, dNdX, wdV, ua, ub, want_tangent, fe, ke, status, n_chunks
     )
@@ -342,7 +347,7 @@ def cell_strain_energies(
     if n_cells < PARALLEL_MIN_CELLS:
         _strain_energies_range(0, n_cells, model, lam, mu, cells, dNdX, wdV, u, out)
         return
-    n_chunks = max(1, min(n_cells, 4 * get_num_threads()))
+    n_chunks = parallel_chunks(n_cells)
     _strain_energies_parallel(model, lam, mu, cells, dNdX, wdV, u, out, n_chunks)
 
 

@@ -8,7 +8,7 @@ the material.
 from __future__ import annotations
 
 import numpy as np
-from numba import get_num_threads, njit, prange
+from numba import njit, prange
 
 from emcontact._typing import FloatArray
 from emcontact.assembly.internal_force import (
@@ -16,6 +16,7 @@ from emcontact.assembly.internal_force import (
     _deformation_gradient,
     _det,
     _right_cauchy_green,
+    parallel_chunks,
 )
 from emcontact.materials.base import out_of_plane_pk2, pk2_stress
 from emcontact.model import BodyModel
@@ -84,7 +85,7 @@ def cell_cauchy_stress(body: BodyModel, u: FloatArray) -> FloatArray:
     if n_cells < PARALLEL_MIN_CELLS:  # on the calling thread: starting threads costs more
         _cell_cauchy(0, n_cells, *args)
     else:
-        _cell_cauchy_parallel(*args, max(1, min(n_cells, 4 * get_num_threads())))
+        _cell_cauchy_parallel(*args, parallel_chunks(n_cells))
     return out
 
 

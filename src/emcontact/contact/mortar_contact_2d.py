@@ -183,8 +183,7 @@ class MortarContact2D(WeightedGapRows):
         """
         if not self.has_pairs:
             return None
-        lp = lam[self._pair_rows]
-        loaded = np.flatnonzero(np.any(lp != 0.0, axis=1))  # pairs of rows that carry force
+        lp, loaded = self._loaded_pairs(lam)  # pairs of rows that carry force
         if loaded.size == 0:
             return self._tangent_triplets(None, loaded, rows)
         lp = lp[loaded]

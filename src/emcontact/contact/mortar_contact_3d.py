@@ -197,8 +197,7 @@ class MortarContact3D(WeightedGapRows):
         """
         if not self.has_pairs:
             return None
-        lp = lam[self._pair_rows]
-        loaded = np.flatnonzero(np.any(lp != 0.0, axis=1))
+        lp, loaded = self._loaded_pairs(lam)
         if loaded.size == 0:
             return self._tangent_triplets(None, loaded, rows)
         keys = self._pair_keys

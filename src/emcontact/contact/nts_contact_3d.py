@@ -291,8 +291,8 @@ class NodeToSegmentContact3D(SurfaceRows):
         """
         if not self.has_pairs:
             return None
-        lp = np.asarray(lam, dtype=np.float64)[self._pair_rows[:, 0]]
-        loaded = np.flatnonzero(lp != 0.0)
+        lp_rows, loaded = self._loaded_pairs(lam)
+        lp = lp_rows[:, 0]  # one row per pair
         if loaded.size == 0:
             return self._tangent_triplets(None, loaded, rows)
         nodes = self._nodes[loaded]

@@ -13,7 +13,6 @@ NTS pair).
 from __future__ import annotations
 
 import numpy as np
-import scipy.sparse as sp
 
 from emcontact._typing import FloatArray, IntArray
 from emcontact.assembly.triplets import Triplets
@@ -49,13 +48,6 @@ def rows_triplets(
     return Triplets(rows, cols, values.ravel(), (n_rows, n_dofs))
 
 
-def rows_matrix(
-    values: FloatArray, pair_rows: IntArray, dofs: IntArray, n_rows: int, n_dofs: int
-) -> sp.coo_matrix:
-    """:func:`rows_triplets` as a scipy COO matrix."""
-    return rows_triplets(values, pair_rows, dofs, n_rows, n_dofs).tocoo()
-
-
 def square_triplets(blocks: FloatArray, dofs: IntArray, n_dofs: int) -> Triplets:
     """Per-pair square blocks ``(n_pairs, 2k, 2k)`` as ``(n_dofs, n_dofs)`` triplets."""
     c = blocks.shape[1]
@@ -63,11 +55,6 @@ def square_triplets(blocks: FloatArray, dofs: IntArray, n_dofs: int) -> Triplets
     rows = np.repeat(dofs[:, :, None], c, axis=2).ravel().astype(dtype)
     cols = np.repeat(dofs[:, None, :], c, axis=1).ravel().astype(dtype)
     return Triplets(rows, cols, blocks.ravel(), (n_dofs, n_dofs))
-
-
-def square_matrix(blocks: FloatArray, dofs: IntArray, n_dofs: int) -> sp.coo_matrix:
-    """:func:`square_triplets` as a scipy COO matrix."""
-    return square_triplets(blocks, dofs, n_dofs).tocoo()
 
 
 def rows_sum(values: FloatArray, pair_rows: IntArray, n_rows: int) -> FloatArray:
@@ -80,9 +67,7 @@ def rows_sum(values: FloatArray, pair_rows: IntArray, n_rows: int) -> FloatArray
 __all__ = [
     "Triplets",
     "pair_dofs",
-    "rows_matrix",
     "rows_sum",
     "rows_triplets",
-    "square_matrix",
     "square_triplets",
 ]

@@ -136,6 +136,14 @@ class SurfaceRows:
             g, self._pair_rows[pairs], self._dofs[pairs], self.n_rows, self._n_dofs
         )
 
+    def _loaded_pairs(self, lam: FloatArray) -> tuple[FloatArray, IntArray]:
+        """Multipliers of each pair's rows and the pairs where any of them is non-zero.
+
+        *Shapes:* ``(n_pairs, r)`` and ``(n_loaded,)``.
+        """
+        lp = np.asarray(lam, dtype=np.float64)[self._pair_rows]
+        return lp, np.flatnonzero(np.any(lp != 0.0, axis=1))
+
     def _tangent_triplets(
         self, k: FloatArray | None, loaded: IntArray, rows: BoolArray | None
     ) -> Triplets | None:

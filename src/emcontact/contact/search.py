@@ -28,7 +28,7 @@ from __future__ import annotations
 import numba
 import numpy as np
 
-from emcontact._typing import BoolArray, FloatArray, IntArray
+from emcontact._typing import FloatArray, IntArray
 
 
 @numba.njit(cache=True)
@@ -183,14 +183,6 @@ def _prepare(
     return bs, bm
 
 
-def _sweep_axis(bs: FloatArray, bm: FloatArray) -> int:
-    """Axis of largest spread of the box centres (ties go to the lowest axis)."""
-    dim = bs.shape[1] // 2
-    centres = np.concatenate([bs, bm]).reshape(-1, dim, 2).mean(axis=2)
-    spread = centres.max(axis=0) - centres.min(axis=0)
-    return int(np.argmax(spread))
-
-
 def candidate_segment_pairs(
     x_nonmortar_segments: FloatArray,
     x_mortar_segments: FloatArray,
@@ -226,17 +218,8 @@ def candidate_segment_pairs(
         x_nonmortar_segments_2,
         x_mortar_segments_2,
     )
-    if bs.shape[0] == 0 or bm.shape[0] == 0:
-        return np.empty((0, 2), dtype=np.int64)
-    # only boxes that meet the other surface's overall box can be in a pair: sweep those
-    keep_s = np.flatnonzero(_meets(bs, _hull(bm)))
-    keep_m = np.flatnonzero(_meets(bm, _hull(bs)))
-    if keep_s.size == 0 or keep_m.size == 0:
-        return np.empty((0, 2), dtype=np.int64)
-    sub_s, sub_m = np.ascontiguousarray(bs[keep_s]), np.ascontiguousarray(bm[keep_m])
-    local = _sweep(sub_s, sub_m, _sweep_axis(sub_s, sub_m))
-    out: IntArray = np.column_stack([keep_s[local[:, 0]], keep_m[local[:, 1]]])
-    return out  # still sorted: keep_s and keep_m are increasing
+    out: IntArray = _box_pairs(bs, bm)
+    return out
 
 
 @numba.njit(cache=True)
@@ -282,27 +265,14 @@ def _meeting(boxes: FloatArray, other: FloatArray) -> IntArray:
 
 
 @numba.njit(cache=True)
-def _facet_pairs(
-    x: FloatArray, x_2: FloatArray, s: IntArray, m: IntArray, margin: float, two: bool
-) -> IntArray:
-    bs = _facet_boxes(x, x_2, s, margin, two)
-    bm = _facet_boxes(x, x_2, m, 0.0, two)
-    if bs.shape[0] == 0 or bm.shape[0] == 0:
-        return np.empty((0, 2), dtype=np.int64)
-    keep_s = _meeting(bs, bm)
-    keep_m = _meeting(bm, bs)
-    if keep_s.size == 0 or keep_m.size == 0:
-        return np.empty((0, 2), dtype=np.int64)
-    sub_s = bs[keep_s]
-    sub_m = bm[keep_m]
-    # sweep axis: largest spread of the box centres, ties to the lowest axis
-    dim = bs.shape[1] // 2
+def _sweep_axis(bs: FloatArray, bm: FloatArray) -> int:
+    """Axis of largest spread of the box centres (ties go to the lowest axis)."""
     axis = 0
     best = -1.0
-    for d in range(dim):
+    for d in range(bs.shape[1] // 2):
         c_lo = np.inf
         c_hi = -np.inf
-        for boxes in (sub_s, sub_m):
+        for boxes in (bs, bm):
             for i in range(boxes.shape[0]):
                 c = (boxes[i, 2 * d] + boxes[i, 2 * d + 1]) / 2.0
                 c_lo = min(c_lo, c)
@@ -310,12 +280,34 @@ def _facet_pairs(
         if c_hi - c_lo > best:
             best = c_hi - c_lo
             axis = d
-    local = _sweep(sub_s, sub_m, axis)
+    return axis
+
+
+@numba.njit(cache=True)
+def _box_pairs(bs: FloatArray, bm: FloatArray) -> IntArray:
+    """Sorted candidate pairs of two box sets: hull filter, then sort-and-sweep."""
+    if bs.shape[0] == 0 or bm.shape[0] == 0:
+        return np.empty((0, 2), dtype=np.int64)
+    # only boxes that meet the other surface's overall box can be in a pair: sweep those
+    keep_s = _meeting(bs, bm)
+    keep_m = _meeting(bm, bs)
+    if keep_s.size == 0 or keep_m.size == 0:
+        return np.empty((0, 2), dtype=np.int64)
+    sub_s = bs[keep_s]
+    sub_m = bm[keep_m]
+    local = _sweep(sub_s, sub_m, _sweep_axis(sub_s, sub_m))
     out = np.empty((local.shape[0], 2), dtype=np.int64)
-    for r in range(local.shape[0]):
+    for r in range(local.shape[0]):  # still sorted: keep_s and keep_m are increasing
         out[r, 0] = keep_s[local[r, 0]]
         out[r, 1] = keep_m[local[r, 1]]
     return out
+
+
+@numba.njit(cache=True)
+def _facet_pairs(
+    x: FloatArray, x_2: FloatArray, s: IntArray, m: IntArray, margin: float, two: bool
+) -> IntArray:
+    return _box_pairs(_facet_boxes(x, x_2, s, margin, two), _facet_boxes(x, x_2, m, 0.0, two))
 
 
 def candidate_facet_pairs(
@@ -366,22 +358,6 @@ def candidate_facet_pairs(
             raise ValueError(f"{name} must have shape (n, k) with node ids in [0, {n})")
     out: IntArray = _facet_pairs(xa, xb, s, m, float(margin), x_2 is not None)
     return out
-
-
-def _hull(boxes: FloatArray) -> FloatArray:
-    """The box around all boxes, *shape* ``(2 D,)``."""
-    out = np.empty(boxes.shape[1])
-    out[0::2] = boxes[:, 0::2].min(axis=0)
-    out[1::2] = boxes[:, 1::2].max(axis=0)
-    return out
-
-
-def _meets(boxes: FloatArray, hull: FloatArray) -> BoolArray:
-    """Boxes that intersect ``hull`` (closed intervals on every axis)."""
-    ok: BoolArray = np.all(
-        (boxes[:, 0::2] <= hull[1::2][None, :]) & (hull[0::2][None, :] <= boxes[:, 1::2]), axis=1
-    )
-    return ok
 
 
 def candidate_segment_pairs_brute_force(
