@@ -21,8 +21,10 @@ Measured per Newton iteration:
     stopping rule, the Newton matrix ``c_M M + w K`` as a new CSR matrix, the increment update --
     re-enacted operation by operation;
 (c) the sparse analysis (``solver.analyse``);
-(d) the numeric factorisation (``solver.factor``, as the stepper calls it; the row below it is
-    the part spent copying and checking the input before the backend runs);
+(d) the numeric refactorisation of the analysed pattern (``solver.factor``, as the stepper
+    calls it in the Newton loop; the row below it is the part spent copying and checking the
+    input before the backend runs). The first factorisation after an analysis also allocates
+    the factors and is printed separately, under (c);
 (e) the solve (``solver.solve``; below it, the residual check of the solution);
 (f) full ``Stepper.step`` calls from the deformed state with their Newton iteration count; the
     time inside them spent in ``assemble``, ``factor`` and ``solve`` is recorded as well, and
@@ -72,6 +74,7 @@ from emcontact.solvers.linear import (
     make_linear_solver,
     pardiso_available,
 )
+from emcontact.solvers.threads import single_threaded_openblas
 
 SLOW_BACKENDS = ("superlu",)
 """Backends whose factorisation takes tens of seconds on this model (``--slow-rounds``)."""
@@ -306,15 +309,22 @@ def measure_backend(
     b = np.random.default_rng(1).standard_normal(A.shape[0])
     res: dict[str, Any] = {"name": solver.name}
     samples: dict[str, list[float]] = {
-        k: [] for k in (*CHEAP, "analyse", "factor", "factor_copy", "solve", "solve_check")
+        k: []
+        for k in (
+            *CHEAP,
+            "analyse",
+            "first_factor",
+            "factor",
+            "factor_copy",
+            "solve",
+            "solve_check",
+        )
     }
     ratios: list[float] = []
 
     def copy_and_checks() -> None:  # what factor() does before the backend's numeric phase
-        C = _prepare_matrix(A, solver.name)
+        C = _prepare_matrix(A, solver.name, copy=False)
         solver.has_pattern(C)
-        if solver.name == "pardiso":  # the value comparison in PardisoSolver._do_factor
-            np.array_equal(C.data, A.data)
 
     if warm_up:  # first MKL calls start its threads; SuperLU has nothing to warm up
         solver.analyse(A)
@@ -328,7 +338,10 @@ def measure_backend(
         for k in CHEAP:
             samples[k] += round_cheap[k]
         samples["analyse"].append(once(lambda: solver.analyse(A)))
-        t_fac = once(lambda: solver.factor(A))
+        # the first factorisation after an analysis also allocates the factors; the Newton
+        # loop refactorises an analysed pattern, so (d) is the second one
+        samples["first_factor"].append(once(lambda: solver.factor(A, copy=False)))
+        t_fac = once(lambda: solver.factor(A, copy=False))  # as the stepper calls it
         samples["factor"].append(t_fac)
         samples["factor_copy"].append(once(copy_and_checks))
         x = solver.solve(b)
@@ -441,8 +454,9 @@ def print_table(results: list[dict[str, Any]]) -> None:
     line("    Newton matrix c_M M + w K (CSR)", ms("stepper_matrix"))
     line("    increment update", ms("stepper_update"))
     line("(c) analysis (solver.analyse)", ms("analyse"))
-    line("(d) factorisation (solver.factor)", ms("factor"))
-    line("    of which input copy + checks", ms("factor_copy"))
+    line("    first factorisation after it", ms("first_factor"))
+    line("(d) refactorisation (solver.factor)", ms("factor"))
+    line("    of which input checks", ms("factor_copy"))
     line("(e) solve (solver.solve)", ms("solve"))
     line("    of which residual check", ms("solve_check"))
     line(
@@ -464,7 +478,7 @@ def print_table(results: list[dict[str, Any]]) -> None:
     for r in results:
         copy = med(r["factor_copy"])
         alt.append((med(r["assemble"]) + b_total(r) + copy) / (med(r["factor"]) - copy))
-    line("ratio (a+b+copy)/(d-copy), from medians", [f"{100 * x:.0f} %" for x in alt])
+    line("ratio (a+b+checks)/(d-checks), from medians", [f"{100 * x:.0f} %" for x in alt])
     print()
     print("  (f) full step Stepper.step from the deformed state (median, ms):")
     line("", names)
@@ -582,6 +596,7 @@ def main() -> None:
         f"{0.5 * float(model.v0 @ (model.mass @ model.v0)):.4g}"
     )
 
+    print("  OpenBLAS on one thread, as in simulation.run (emcontact.solvers.threads)")
     results = []
     for kind in args.backends:
         slow = kind in SLOW_BACKENDS
@@ -590,9 +605,10 @@ def main() -> None:
         n_steps = args.slow_steps if slow else args.steps
         print(f"measuring {kind}: {rounds} round(s), {n_steps} step(s) ...", flush=True)
         try:
-            results.append(
-                measure_backend(kind, ops, problem, dt, rounds, per_round, n_steps, not slow)
-            )
+            with single_threaded_openblas():
+                results.append(
+                    measure_backend(kind, ops, problem, dt, rounds, per_round, n_steps, not slow)
+                )
         except SolverError as exc:
             print(f"  {kind} unavailable: {exc}")
     if results:

@@ -33,6 +33,7 @@ from emcontact.model import Model
 from emcontact.output import RunOutput
 from emcontact.solvers.linear import SparseDirectSolver, make_linear_solver
 from emcontact.solvers.newton import NewtonOptions, StepFailedError, StepReport
+from emcontact.solvers.threads import single_threaded_openblas
 
 
 @dataclass(frozen=True, slots=True)
@@ -258,6 +259,10 @@ def run(
         catch_interrupt: Let SIGINT / SIGTERM stop the run cleanly after the current step
             (outputs flushed, a checkpoint written); a second signal interrupts at once.
 
+    The time loop and the final outputs run with OpenBLAS on one thread
+    (:func:`emcontact.solvers.threads.single_threaded_openblas`); the previous thread counts are
+    restored on return.
+
     Returns:
         The :class:`Results`. A failure mid-run (a step that fails down to the smallest step)
         ends the run with ``completed = False`` and the reason in ``message``; everything up to
@@ -367,7 +372,7 @@ def run(
     message = ""
     completed = True
     interrupted = False
-    with _stop_requests(catch_interrupt) as stop_requested:
+    with _stop_requests(catch_interrupt) as stop_requested, single_threaded_openblas():
         try:
             while True:
                 if rule is None:  # fixed steps, cut steps land back on the nominal times

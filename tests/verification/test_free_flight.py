@@ -85,9 +85,9 @@ def test_reused_factorisations_keep_the_balances_at_rounding_level(dim: int) -> 
     for reuse in (True, False):
         calls = [0]
 
-        def counted(self, A, calls=calls):  # type: ignore[no-untyped-def]
+        def counted(self, A, calls=calls, **kw):  # type: ignore[no-untyped-def]
             calls[0] += 1
-            return original(self, A)
+            return original(self, A, **kw)
 
         linear._DirectSolverBase.factor = counted  # type: ignore[method-assign]
         try:

@@ -291,7 +291,9 @@ class Stepper:
         w = co.w_new
         if not m and not Ts:  # the stiffness pattern itself: no triplets, no sorting
             values = linear_combination(w, K.data, co.c_mass, self._mass_data)
-            return sp.csr_matrix((values, K.indices, K.indptr), shape=K.shape), 1.0
+            A = sp.csr_matrix((values, K.indices, K.indptr), shape=K.shape)
+            A.has_canonical_format = True  # the assembler's pattern is sorted and unique
+            return A, 1.0
         k_vals = w * K.data + co.c_mass * self._mass_data
         rows: list[IntArray] = []
         cols: list[IntArray] = []
@@ -496,7 +498,7 @@ class Stepper:
                         A, scale = self._newton_matrix(K, co, blocks, Ts, m)
                         rhs = -np.concatenate([R, scale * phi]) if m else -R
                         self._reuse_key = None
-                        self.solver.factor(A)
+                        self.solver.factor(A, copy=False)  # A is new and not changed later
                         self._reuse_key = key if can_reuse else None
                         use_old = can_reuse  # the next iterates solve with this factorisation
                         dx = self.solver.solve(rhs)

@@ -29,6 +29,7 @@ from __future__ import annotations
 import ctypes
 import functools
 import glob
+import math
 import os
 import sys
 import time
@@ -130,11 +131,13 @@ class SparseDirectSolver(Protocol):
         """
         ...
 
-    def factor(self, A: csr_matrix) -> None:
+    def factor(self, A: csr_matrix, *, copy: bool = True) -> None:
         """Numeric factorisation of ``A``, re-analysing first if its pattern changed.
 
         Args:
             A: Square sparse matrix, shape (n, n).
+            copy: False hands a canonical CSR float64 ``A`` over to the solver without a copy
+                of its values; the caller must not change it afterwards.
 
         Raises:
             SolverError: ``A`` is singular or the backend failed.
@@ -180,10 +183,23 @@ def _singular(backend: str, detail: str) -> SolverError:
     return SolverError(f"the Newton matrix is singular {SINGULAR_HINT} [{backend}: {detail}]")
 
 
-def _prepare_matrix(A: Any, backend: str) -> csr_matrix:
+def _all_finite(x: FloatArray) -> bool:
+    """Whether every entry of ``x`` is finite.
+
+    A finite sum proves it in one pass without a temporary; only a non-finite sum (NaN, an
+    infinity, or an overflow of finite values) checks each entry.
+    """
+    if math.isfinite(float(np.add.reduce(x, axis=None))):
+        return True
+    return bool(np.all(np.isfinite(x)))
+
+
+def _prepare_matrix(A: Any, backend: str, copy: bool = True) -> csr_matrix:
     """Own canonical CSR float64 copy of ``A`` (sorted indices, no duplicates).
 
     Explicit zeros are kept, so that a pattern with explicitly stored zeros stays stable.
+    ``copy=False`` takes an ``A`` that is already canonical CSR float64 as it is (the pattern
+    arrays are shared in either case).
     """
     if not sp.issparse(A):
         raise TypeError(f"expected a scipy sparse matrix, got {type(A).__name__}")
@@ -193,12 +209,12 @@ def _prepare_matrix(A: Any, backend: str) -> csr_matrix:
         raise TypeError("complex matrices are not supported")
     if isinstance(A, csr_matrix) and A.dtype == np.float64 and A.has_canonical_format:
         # already canonical: a copy of the values suffices (the pattern arrays are shared)
-        C = csr_matrix((A.data.copy(), A.indices, A.indptr), shape=A.shape)
+        C = csr_matrix((A.data.copy() if copy else A.data, A.indices, A.indptr), shape=A.shape)
         C.has_canonical_format = True
     else:
         C = csr_matrix(A, dtype=np.float64, copy=True)
         C.sum_duplicates()  # sorts indices, merges duplicates, keeps explicit zeros
-    if not np.all(np.isfinite(C.data)):
+    if not _all_finite(C.data):
         raise SolverError(f"{backend}: the Newton matrix contains non-finite values")
     return C
 
@@ -271,17 +287,19 @@ class _DirectSolverBase:
         """
         self._analyse_prepared(_prepare_matrix(A, self.name))
 
-    def factor(self, A: csr_matrix) -> None:
+    def factor(self, A: csr_matrix, *, copy: bool = True) -> None:
         """Numeric factorisation of ``A``, re-analysing first if its pattern changed.
 
         Args:
             A: Square sparse matrix, shape (n, n). Copied; the caller may change it afterwards.
+            copy: False keeps the values of an ``A`` that is canonical CSR float64 without a
+                copy (the Newton loop's fresh matrices); the caller must not change them.
 
         Raises:
             SolverError: ``A`` is singular, has non-finite values, or the backend failed.
         """
         t0 = time.perf_counter()
-        C = _prepare_matrix(A, self.name)
+        C = _prepare_matrix(A, self.name, copy)
         t_an = 0.0
         if not self.has_pattern(C):
             t_an = self._analyse_prepared(C)
@@ -667,7 +685,6 @@ class PardisoSolver(_DirectSolverBase):
         self._ps: Any = ps
         self._args = _PardisoArgs(ps)  # holds the analysed pattern's one-based index arrays
         self._analysed_values: FloatArray | None = None  # values seen by the last analysis
-        self._analysis_matches_values = False
         self._finalizer = weakref.finalize(self, _pardiso_release, self._args)
 
     @property
@@ -708,10 +725,6 @@ class PardisoSolver(_DirectSolverBase):
         self._analysed_values = A.data.copy()
 
     def _do_factor(self, A: csr_matrix) -> int:
-        # The matching and scaling of the analysis fit these values only if they are the same.
-        self._analysis_matches_values = self._analysed_values is not None and bool(
-            np.array_equal(A.data, self._analysed_values)
-        )
         n = A.shape[0]
         dummy = np.zeros(n, dtype=np.float64)
         error = self._args.call(_PHASE_FACTOR, n, A.data, dummy, dummy.copy())
@@ -731,7 +744,13 @@ class PardisoSolver(_DirectSolverBase):
         return np.ascontiguousarray(x)
 
     def _retry_after_bad_solution(self) -> bool:
-        if self._analysis_matches_values or self._A is None:
+        if self._A is None:
+            return False
+        # The matching and scaling of the analysis fit the factorised values only if they are
+        # the same; then a new analysis cannot help.
+        if self._analysed_values is not None and np.array_equal(
+            self._A.data, self._analysed_values
+        ):
             return False
         # Re-analyse with the current values and factorise again; the time is booked as
         # analysis and factorisation, not as solve.
@@ -750,7 +769,6 @@ class PardisoSolver(_DirectSolverBase):
     def _do_release(self) -> None:
         _pardiso_release(self._args)
         self._analysed_values = None
-        self._analysis_matches_values = False
 
 
 # ---------------------------------------------------------------------------------------------

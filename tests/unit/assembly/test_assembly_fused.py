@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+import scipy.sparse as sp
 
 from emcontact.assembly.colouring import tile_colouring
 from emcontact.assembly.fused_kernel import assemble_cells
@@ -145,3 +146,12 @@ def test_fused_kernel_reports_inverted_cells_and_adds_nothing_for_them() -> None
     assert bad.cell in cells_with_corner
     st = asm._status[0]
     assert set(np.flatnonzero(st)) <= set(cells_with_corner)
+
+
+@pytest.mark.parametrize("dim", [2, 3])
+def test_assembled_tangent_pattern_is_canonical(dim) -> None:
+    """The stepper marks its Newton matrix on this pattern canonical without checking."""
+    asm = InternalForceAssembler(_model(dim, "neo_hookean"))
+    K = asm.pattern.empty_matrix()
+    fresh = sp.csr_matrix((K.data, K.indices.copy(), K.indptr.copy()), shape=K.shape)
+    assert fresh.has_canonical_format  # computed from the arrays (sorted, no duplicates)

@@ -222,6 +222,39 @@ def test_factor_copies_the_matrix(solver: SparseDirectSolver) -> None:
     assert rel_residual(A0, x, b) < 1e-10
 
 
+def test_factor_without_copy_keeps_the_callers_values(solver: SparseDirectSolver) -> None:
+    A = saddle(4, 4, 5, 6, seed=6)
+    A.sort_indices()
+    b = np.random.default_rng(0).standard_normal(A.shape[0])
+    solver.factor(A, copy=False)
+    factored = solver.factored_matrix
+    assert factored is not None and np.shares_memory(factored.data, A.data)
+    assert rel_residual(A, solver.solve(b), b) < 1e-10
+    A.data[:] = np.nan  # breaks the contract: the solution check sees it
+    with pytest.raises(SolverError):
+        solver.solve(b)
+
+
+@pytest.mark.parametrize("bad", [np.nan, np.inf, -np.inf])
+def test_non_finite_value_is_found_whatever_the_other_values(
+    solver: SparseDirectSolver, bad: float
+) -> None:
+    A = saddle(4, 4, 5, 6, seed=6)
+    A.sort_indices()
+    A.data[7] = bad
+    with pytest.raises(SolverError, match="non-finite"):
+        solver.factor(A, copy=False)
+    # finite values whose sum overflows are finite: the one-pass check falls back
+    B = saddle(4, 4, 5, 6, seed=6)
+    B.sort_indices()
+    B.data[:2] = 1.5e308
+    assert not np.isfinite(np.sum(B.data))
+    try:
+        solver.factor(B)
+    except SolverError as exc:
+        assert "non-finite" not in str(exc)
+
+
 # --------------------------------------------------------------------------------------------
 # analysis reuse
 # --------------------------------------------------------------------------------------------
