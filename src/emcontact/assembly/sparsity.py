@@ -11,8 +11,9 @@ from dataclasses import dataclass
 import numpy as np
 import scipy.sparse as sp
 from numba import njit
+from numpy.typing import NDArray
 
-from emcontact._typing import IntArray
+from emcontact._typing import FloatArray, IntArray
 
 
 def cell_dof_table(cells: IntArray, dim: int) -> IntArray:
@@ -155,10 +156,114 @@ def node_block_offsets(
     return np.ascontiguousarray(offsets, dtype=np.int64)
 
 
+@njit(cache=True)
+def _merge_rows(size, k_indptr, k_indices, x_rows, x_cols):  # type: ignore[no-untyped-def]
+    n_k_rows = k_indptr.shape[0] - 1
+    n_k = k_indices.shape[0]
+    n_x = x_rows.shape[0]
+    indptr = np.zeros(size + 1, dtype=np.int32)
+    indices = np.empty(n_k + n_x, dtype=np.int32)
+    k_slot = np.empty(n_k, dtype=np.int64)
+    x_slot = np.empty(n_x, dtype=np.int64)
+    p = 0
+    j = 0
+    for r in range(size):
+        i = k_indptr[r] if r < n_k_rows else 0
+        i_end = k_indptr[r + 1] if r < n_k_rows else 0
+        j_end = j
+        while j_end < n_x and x_rows[j_end] == r:
+            j_end += 1
+        while i < i_end or j < j_end:
+            if j >= j_end or (i < i_end and k_indices[i] < x_cols[j]):
+                indices[p] = k_indices[i]
+                k_slot[i] = p
+                i += 1
+            elif i >= i_end or x_cols[j] < k_indices[i]:
+                indices[p] = x_cols[j]
+                x_slot[j] = p
+                j += 1
+            else:  # the same position
+                indices[p] = k_indices[i]
+                k_slot[i] = p
+                x_slot[j] = p
+                i += 1
+                j += 1
+            p += 1
+        indptr[r + 1] = p
+    return indptr, indices[:p].copy(), k_slot, x_slot
+
+
+def merge_pattern(
+    size: int, k_indptr: IntArray, k_indices: IntArray, x_rows: IntArray, x_cols: IntArray
+) -> tuple[NDArray[np.int32], NDArray[np.int32], IntArray, IntArray]:
+    """CSR pattern of the union of a canonical CSR pattern and sorted unique extra positions.
+
+    One merge pass per row, O(nnz): the extra positions are not sorted in with the pattern's.
+
+    Args:
+        size: Number of rows and columns of the union (at least the pattern's).
+        k_indptr: CSR row pointers of the pattern. *Shape:* ``(n + 1,)``, ``n <= size``.
+        k_indices: Its column indices, sorted and unique in each row. *Shape:* ``(nnz,)``.
+        x_rows: Rows of the extra positions, sorted by (row, col), no repeats, all
+            ``< size``. *Shape:* ``(n_x,)``.
+        x_cols: Their columns, ``< size``. *Shape:* ``(n_x,)``.
+
+    Returns:
+        ``(indptr, indices, k_slot, x_slot)``: the union's CSR arrays (int32, *shapes*
+        ``(size + 1,)`` and ``(nnz_union,)``), and the union slot of each pattern entry
+        (*shape* ``(nnz,)``) and of each extra position (*shape* ``(n_x,)``).
+    """
+    indptr, indices, k_slot, x_slot = _merge_rows(
+        int(size),
+        np.ascontiguousarray(k_indptr, dtype=np.int64),
+        np.ascontiguousarray(k_indices, dtype=np.int64),
+        np.ascontiguousarray(x_rows, dtype=np.int64),
+        np.ascontiguousarray(x_cols, dtype=np.int64),
+    )
+    return indptr, indices, k_slot, x_slot
+
+
+@njit(cache=True)
+def _merged_values(n_slots, k_slot, a, kx, b, ky, x_slot, xv):  # type: ignore[no-untyped-def]
+    data = np.zeros(n_slots)
+    for i in range(k_slot.shape[0]):
+        data[k_slot[i]] = a * kx[i] + b * ky[i]
+    for j in range(x_slot.shape[0]):
+        data[x_slot[j]] += xv[j]
+    return data
+
+
+def merged_values(
+    n_slots: int, k_slot: IntArray, a: float, kx: FloatArray, b: float, ky: FloatArray,
+    x_slot: IntArray, xv: FloatArray,
+) -> FloatArray:  # fmt: skip
+    """Values on a :func:`merge_pattern` union: ``a kx + b ky``, then the extra values.
+
+    The extra values are added in their order (repeated slots summed, as ``np.add.at`` does).
+
+    Args:
+        n_slots: Stored entries of the union.
+        k_slot: Union slot of each pattern entry. *Shape:* ``(nnz,)``.
+        a: Coefficient of ``kx``.
+        kx: Values on the pattern. *Shape:* ``(nnz,)``.
+        b: Coefficient of ``ky``.
+        ky: Values on the pattern. *Shape:* ``(nnz,)``.
+        x_slot: Union slot of each extra value. *Shape:* ``(n_x,)``.
+        xv: Extra values. *Shape:* ``(n_x,)``.
+
+    Returns:
+        The union's values, zero where nothing lands. *Shape:* ``(n_slots,)``.
+    """
+    out: FloatArray = _merged_values(int(n_slots), k_slot, float(a), kx, float(b), ky, x_slot, xv)
+    return out
+
+
 __all__ = [
     "MatrixPattern",
     "build_pattern",
     "cell_dof_table",
+    "merge_pattern",
+    "merged_values",
     "node_block_offsets",
     "pattern_positions",
 ]

@@ -27,7 +27,7 @@ from numpy.typing import NDArray
 
 from emcontact._typing import BoolArray, FloatArray, IntArray
 from emcontact.assembly.internal_force import ForceMode
-from emcontact.assembly.sparsity import pattern_positions
+from emcontact.assembly.sparsity import merge_pattern, merged_values, pattern_positions
 from emcontact.assembly.system import InternalForceAssembler, linear_combination
 from emcontact.assembly.triplets import Triplets
 from emcontact.constraints.nodal import NodalConstraint
@@ -76,32 +76,21 @@ each extra triplet, CSR indices, CSR indptr)."""
 
 
 def _csr_plan(
-    size: int, k_rows: IntArray, k_cols: IntArray, rows: IntArray, cols: IntArray
+    size: int, k_indptr: IntArray, k_cols: IntArray, rows: IntArray, cols: IntArray
 ) -> _CsrPlan:
     """Where the stiffness entries and the extra triplets land in the CSR storage of their sum.
 
-    The stiffness entries are one per stored position of K (rows ascending, columns sorted in
-    each row), so their keys row * size + col are sorted already: only the few extra keys (the
-    constraint rows and contact tangents) are sorted and merged in, instead of sorting all.
+    The stiffness entries are the stored positions of K (canonical CSR): only the extra keys
+    (the constraint rows and contact tangents, far fewer) are sorted, and merged into K's rows
+    in one pass (:func:`emcontact.assembly.sparsity.merge_pattern`).
     """
-    k_keys = k_rows.astype(np.int64) * size + k_cols
     x_keys = rows.astype(np.int64) * size + cols
-    x_unique = np.unique(x_keys)
-    n_k = k_keys.shape[0]
-    if n_k and np.all(k_keys[1:] > k_keys[:-1]):
-        pos = np.minimum(np.searchsorted(k_keys, x_unique), n_k - 1)
-        new = x_unique[k_keys[pos] != x_unique]
-        at = np.searchsorted(k_keys, new)
-        unique = np.insert(k_keys, at, new)
-        k_slot = np.arange(n_k) + np.cumsum(np.bincount(at, minlength=n_k + 1))[:n_k]
-    else:
-        unique = np.union1d(k_keys, x_unique)
-        k_slot = np.searchsorted(unique, k_keys)
-    x_slot = np.searchsorted(unique, x_keys)
-    u_rows = unique // size
-    indices = (unique - u_rows * size).astype(np.int32)
-    indptr = np.zeros(size + 1, dtype=np.int32)
-    indptr[1:] = np.cumsum(np.bincount(u_rows, minlength=size))
+    x_unique, x_inverse = np.unique(x_keys, return_inverse=True)
+    u_rows = x_unique // size
+    indptr, indices, k_slot, u_slot = merge_pattern(
+        size, k_indptr, k_cols, u_rows, x_unique - u_rows * size
+    )
+    x_slot = u_slot[x_inverse.reshape(-1)]
     return (size, rows.copy(), cols.copy(), k_slot, x_slot, indices, indptr)
 
 
@@ -159,7 +148,6 @@ class Stepper:
         self._mass_data = np.zeros(self.assembler.pattern.indices.shape[0])
         np.add.at(self._mass_data, pos, m.data)
         pat = self.assembler.pattern
-        self._K_rows = np.repeat(np.arange(pat.n, dtype=np.int64), np.diff(pat.indptr))
         self._diag_pos = pattern_positions(pat, np.arange(pat.n), np.arange(pat.n))
         # row sums of |M|: the size of the mass terms that cancel in the inertia residual
         self._mass_rows = np.asarray(abs(model.mass).sum(axis=1)).ravel()
@@ -294,7 +282,6 @@ class Stepper:
             A = sp.csr_matrix((values, K.indices, K.indptr), shape=K.shape)
             A.has_canonical_format = True  # the assembler's pattern is sorted and unique
             return A, 1.0
-        k_vals = w * K.data + co.c_mass * self._mass_data
         rows: list[IntArray] = []
         cols: list[IntArray] = []
         vals: list[FloatArray] = []
@@ -305,7 +292,8 @@ class Stepper:
             vals.append(-w * t_val)
         scale = 1.0
         if m:
-            diag = k_vals[self._diag_pos]
+            dp = self._diag_pos
+            diag = w * K.data[dp] + co.c_mass * self._mass_data[dp]
             scale = float(np.mean(np.abs(diag))) or 1.0
             offset = n
             for b in blocks:
@@ -335,12 +323,13 @@ class Stepper:
             or plan[0] != size
             or not (np.array_equal(plan[1], r_x) and np.array_equal(plan[2], c_x))
         ):
-            plan = _csr_plan(size, self._K_rows, K.indices, r_x, c_x)
+            plan = _csr_plan(size, K.indptr, K.indices, r_x, c_x)
             self._csr_plan = plan
         _, _, _, k_slot, x_slot, indices, indptr = plan
-        data = np.zeros(indices.shape[0])
-        data[k_slot] = k_vals
-        np.add.at(data, x_slot, v_x)  # in triplet order, after the stiffness value
+        # w K + c_M M on the stiffness slots, then the triplets added in their order
+        data = merged_values(
+            indices.shape[0], k_slot, w, K.data, co.c_mass, self._mass_data, x_slot, v_x
+        )
         A = sp.csr_matrix((data, indices, indptr), shape=(size, size))
         A.has_canonical_format = True  # sorted, unique by construction
         return A, scale

@@ -8,30 +8,43 @@ import numpy as np
 import pytest
 import scipy.sparse as sp
 
+from emcontact.assembly.sparsity import merged_values
 from emcontact.assembly.triplets import Triplets
 from emcontact.integrators.stepper import _csr_plan, _norm
 
 
-@pytest.mark.parametrize("seed", range(5))
+@pytest.mark.parametrize("seed", range(8))
 def test_plan_matches_a_coo_sum(seed: int) -> None:
     rng = np.random.default_rng(seed)
     n, size = 40, 55  # 40 dofs, 15 constraint rows
-    K = sp.random(n, n, density=0.2, random_state=seed, format="csr") + sp.eye(n, format="csr")
+    K = sp.random(n, n, density=0.2, random_state=seed, format="csr")
+    if seed % 2:  # with empty rows and columns
+        K = sp.csr_matrix(K)
+    else:
+        K = K + sp.eye(n, format="csr")
     K = sp.csr_matrix(K)
     K.sum_duplicates()
     k_rows = np.repeat(np.arange(n), np.diff(K.indptr))
-    m = 300  # extra triplets: some inside K's pattern, some new, some repeated
+    m = 300 if seed < 6 else (0 if seed == 6 else 1)  # some inside K's pattern, some new, repeats
     rows = rng.integers(0, size, m)
     cols = rng.integers(0, size, m)
-    rows[:50], cols[:50] = k_rows[:50], K.indices[:50]
-    rows[50:80], cols[50:80] = rows[80:110], cols[80:110]
+    if m == 300:
+        rows[:50], cols[:50] = k_rows[:50], K.indices[:50]
+        rows[50:80], cols[50:80] = rows[80:110], cols[80:110]
     vals = rng.standard_normal(m)
 
-    _, _, _, k_slot, x_slot, indices, indptr = _csr_plan(size, k_rows, K.indices, rows, cols)
+    _, _, _, k_slot, x_slot, indices, indptr = _csr_plan(size, K.indptr, K.indices, rows, cols)
     data = np.zeros(indices.shape[0])
     data[k_slot] = K.data
     np.add.at(data, x_slot, vals)
     A = sp.csr_matrix((data, indices, indptr), shape=(size, size))
+    # the compiled fill: w K + c M on K's slots, the triplets added in order, bit for bit
+    Mv = rng.standard_normal(K.nnz)
+    fused = merged_values(indices.shape[0], k_slot, 0.3, K.data, 2.5, Mv, x_slot, vals)
+    plain = np.zeros(indices.shape[0])
+    plain[k_slot] = 0.3 * K.data + 2.5 * Mv
+    np.add.at(plain, x_slot, vals)
+    assert np.array_equal(fused, plain)
 
     ref = sp.coo_matrix(
         (np.concatenate([K.data, vals]),
