@@ -13,12 +13,14 @@ at a moderately deformed state of the same model:
 
 Measured per Newton iteration:
 
-(a) ``InternalForceAssembler.assemble`` in ``DISCRETE_GRADIENT`` mode with the tangent, and
+(a) ``InternalForceAssembler.assemble`` in ``DISCRETE_GRADIENT`` mode with the tangent, as the
+    stepper calls it for a step without constraint rows (the pass writes the Newton matrix
+    ``w K + c_M M`` itself, ``MatrixCombination``), and
     separately its element kernel (with and without the tangent) computing the cell values
     without adding them to the global arrays; the kernel adds them itself (colour by colour,
     in parallel), so the scatter is reported as (a) minus the kernel;
 (b) the rest of one iteration of ``Stepper.step`` -- mass term, residual, norms of the
-    stopping rule, the Newton matrix ``c_M M + w K`` as a new CSR matrix, the increment update --
+    stopping rule, the increment update --
     re-enacted operation by operation;
 (c) the sparse analysis (``solver.analyse``);
 (d) the numeric refactorisation of the analysed pattern (``solver.factor``, as the stepper
@@ -61,7 +63,7 @@ from machine import load_average, machine_lines
 from emcontact.assembly.fused_kernel import assemble_cells
 from emcontact.assembly.internal_force import ForceMode
 from emcontact.assembly.sparsity import pattern_positions
-from emcontact.assembly.system import InternalForceAssembler, linear_combination
+from emcontact.assembly.system import InternalForceAssembler, MatrixCombination
 from emcontact.errors import SolverError
 from emcontact.integrators.base import State
 from emcontact.integrators.stepper import Stepper
@@ -174,6 +176,7 @@ class Operations:
         self.K = K.copy()
         self.f_ext = model.external_force(self.co.load_time)
         self.mass_data = mass_on_pattern(model, asm)
+        self.values = np.empty_like(self.mass_data)  # the stepper's Newton matrix buffer
         self.abs_mass = abs(model.mass)
         self.dq = 1e-6 * np.random.default_rng(0).standard_normal(model.n_dofs)
         self.A = self.newton_matrix()
@@ -186,7 +189,9 @@ class Operations:
 
     # (a)
     def assemble(self) -> None:
-        self.asm.assemble(ForceMode.DISCRETE_GRADIENT, self.u_a, self.u_b, True)
+        co = self.co
+        combine = MatrixCombination(co.w_new, co.c_mass, self.mass_data, self.values)
+        self.asm.assemble(ForceMode.DISCRETE_GRADIENT, self.u_a, self.u_b, True, combine)
 
     def _kernels(self, tangent: bool) -> None:
         """The assembler's kernel calls with the global additions switched off."""
@@ -249,12 +254,6 @@ class Operations:
         )
         _ = q1, R_norm, noise
 
-    def stepper_matrix(self) -> None:
-        co, K = self.co, self.K
-        data = linear_combination(co.w_new, K.data, co.c_mass, self.mass_data)
-        Kt = sp.csr_matrix((data, K.indices, K.indptr), shape=K.shape)
-        _ = -self.f_int, Kt
-
     def stepper_update(self) -> None:
         d1 = self.d + self.dq
         _ = d1, float(np.linalg.norm(self.dq))
@@ -265,7 +264,6 @@ CHEAP = (
     "kernel",
     "kernel_force",
     "stepper_residual",
-    "stepper_matrix",
     "stepper_update",
 )
 """Operations sampled several times per round (they take milliseconds)."""
@@ -347,10 +345,7 @@ def measure_backend(
         x = solver.solve(b)
         samples["solve"].append(once(lambda: solver.solve(b)))
         samples["solve_check"].append(once(functools.partial(solver._solution_problem, b, x)))
-        ab = sum(
-            med(round_cheap[k])
-            for k in ("assemble", "stepper_residual", "stepper_matrix", "stepper_update")
-        )
+        ab = sum(med(round_cheap[k]) for k in ("assemble", "stepper_residual", "stepper_update"))
         ratios.append(ab / t_fac)
     res.update(samples)
     res["ratio"] = ratios
@@ -434,15 +429,15 @@ def print_table(results: list[dict[str, Any]]) -> None:
         return out
 
     def b_total(r: dict[str, Any]) -> float:
-        return sum(med(r[k]) for k in ("stepper_residual", "stepper_matrix", "stepper_update"))
+        return sum(med(r[k]) for k in ("stepper_residual", "stepper_update"))
 
     print("  per Newton iteration (median [min] over all samples, ms):")
     line("", names)
-    line("(a) assembly: residual + tangent", ms("assemble"))
+    line("(a) assembly: residual + w K + c_M M", ms("assemble"))
     line("    element kernel (parallel)", ms("kernel"))
     line("      same kernel, force only", ms("kernel_force"))
     line(
-        "    scatter f and K (fused: (a) - kernel)",
+        "    fill c_M M, scatter f and w K: (a) - kernel",
         [
             f"{1e3 * (med(r['assemble']) - med(r['kernel'])):.1f}"
             f" [{1e3 * (min(r['assemble']) - min(r['kernel'])):.1f}]"
@@ -451,7 +446,6 @@ def print_table(results: list[dict[str, Any]]) -> None:
     )
     line("(b) stepper overhead", [f"{1e3 * b_total(r):.1f}" for r in results])
     line("    mass term, residual, norms", ms("stepper_residual"))
-    line("    Newton matrix c_M M + w K (CSR)", ms("stepper_matrix"))
     line("    increment update", ms("stepper_update"))
     line("(c) analysis (solver.analyse)", ms("analyse"))
     line("    first factorisation after it", ms("first_factor"))
@@ -468,9 +462,7 @@ def print_table(results: list[dict[str, Any]]) -> None:
     line("ratio (a+b)/d, median over rounds", [f"{100 * med(r['ratio']):.0f} %" for r in results])
     mins = []
     for r in results:
-        ab = sum(
-            min(r[k]) for k in ("assemble", "stepper_residual", "stepper_matrix", "stepper_update")
-        )
+        ab = sum(min(r[k]) for k in ("assemble", "stepper_residual", "stepper_update"))
         mins.append(ab / min(r["factor"]))
     line("ratio (a+b)/d from the minima", [f"{100 * x:.0f} %" for x in mins])
     line("  target", ["<= 30 %" for _ in results])

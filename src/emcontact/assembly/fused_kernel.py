@@ -55,7 +55,7 @@ def _gradient(dim, nen, ue, dNt, F):  # type: ignore[no-untyped-def]
 @njit(cache=True, inline="always", fastmath=_FASTMATH)
 def _cells_impl(  # type: ignore[no-untyped-def]
     dim, nen, lo, hi, order, mode, model, lam, mu, cells, dNdX, wdV, ua, ub, want_tangent,
-    cell_dofs, indptr, offsets, f, data, status, scatter,
+    cell_dofs, indptr, offsets, f, data, status, scatter, wscale,
 ):  # fmt: skip
     n_qp = dNdX.shape[1]
     uea = np.zeros((dim, nen))
@@ -214,31 +214,31 @@ def _cells_impl(  # type: ignore[no-untyped-def]
                         p = p0 + offsets[c, a, b]
                         m = (i * nen + b) * dim
                         for k in range(dim):
-                            data[p + k] += ke[a, m + k]
+                            data[p + k] += wscale * ke[a, m + k]
 
 
 @njit(cache=True, fastmath=_FASTMATH)
 def _cells(  # type: ignore[no-untyped-def]
     lo, hi, order, mode, model, lam, mu, cells, dNdX, wdV, ua, ub, want_tangent, cell_dofs,
-    indptr, offsets, f, data, status, scatter,
+    indptr, offsets, f, data, status, scatter, wscale,
 ):  # fmt: skip
     # dimension and node count become compile-time constants of two inlined copies
     if dNdX.shape[3] == 2:
         _cells_impl(
             2, 4, lo, hi, order, mode, model, lam, mu, cells, dNdX, wdV, ua, ub, want_tangent,
-            cell_dofs, indptr, offsets, f, data, status, scatter,
+            cell_dofs, indptr, offsets, f, data, status, scatter, wscale,
         )  # fmt: skip
     else:
         _cells_impl(
             3, 8, lo, hi, order, mode, model, lam, mu, cells, dNdX, wdV, ua, ub, want_tangent,
-            cell_dofs, indptr, offsets, f, data, status, scatter,
+            cell_dofs, indptr, offsets, f, data, status, scatter, wscale,
         )  # fmt: skip
 
 
 @njit(cache=True, parallel=True)
 def _coloured_parallel(  # type: ignore[no-untyped-def]
     colour_ptr, tile_ptr, order, mode, model, lam, mu, cells, dNdX, wdV, ua, ub, want_tangent,
-    cell_dofs, indptr, offsets, f, data, status, scatter, n_chunks,
+    cell_dofs, indptr, offsets, f, data, status, scatter, wscale, n_chunks,
 ):  # fmt: skip
     for col in range(colour_ptr.shape[0] - 1):
         t0 = colour_ptr[col]
@@ -248,7 +248,7 @@ def _coloured_parallel(  # type: ignore[no-untyped-def]
             _cells(
                 tile_ptr[t0 + chunk * n // m], tile_ptr[t0 + (chunk + 1) * n // m], order, mode,
                 model, lam, mu, cells, dNdX, wdV, ua, ub, want_tangent, cell_dofs, indptr,
-                offsets, f, data, status, scatter,
+                offsets, f, data, status, scatter, wscale,
             )  # fmt: skip
 
 
@@ -272,6 +272,7 @@ def assemble_cells(
     status: IntArray,
     parallel: bool,
     scatter: bool = True,
+    tangent_scale: float = 1.0,
 ) -> None:
     """Add one body's internal force to ``f`` and, if ``want_tangent``, its tangent to ``data``.
 
@@ -298,17 +299,21 @@ def assemble_cells(
             point, else 0; such cells add nothing. *Shape:* ``(n_cells,)``.
         parallel: Process the tiles of each colour on all numba threads.
         scatter: False computes the cell values without adding them anywhere (timing only).
+        tangent_scale: The tangent is added to ``data`` times this factor (the weight ``w``
+            of the Newton matrix ``w K + c_M M``).
     """
     order = tiles.order
     if not parallel:
         _cells(
             0, order.shape[0], order, mode, model, lam, mu, cells, dNdX, wdV, ua, ub,
             want_tangent, cell_dofs, indptr, offsets, f, data, status, scatter,
+            float(tangent_scale),
         )  # fmt: skip
         return
     _coloured_parallel(
         tiles.colour_ptr, tiles.tile_ptr, order, mode, model, lam, mu, cells, dNdX, wdV, ua, ub,
-        want_tangent, cell_dofs, indptr, offsets, f, data, status, scatter, 4 * get_num_threads(),
+        want_tangent, cell_dofs, indptr, offsets, f, data, status, scatter, float(tangent_scale),
+        4 * get_num_threads(),
     )  # fmt: skip
 
 

@@ -26,6 +26,12 @@ def _axpby(a, x, b, y, out):  # type: ignore[no-untyped-def]
         out[i] = a * x[i] + b * y[i]
 
 
+@njit(cache=True, parallel=True)
+def _scaled_into(a, x, out):  # type: ignore[no-untyped-def]
+    for i in prange(x.shape[0]):
+        out[i] = a * x[i]
+
+
 PARALLEL_MIN_VALUES = 200_000
 """Below this many values the NumPy expression is faster than starting the threads."""
 
@@ -43,6 +49,27 @@ def linear_combination(a: float, x: FloatArray, b: float, y: FloatArray) -> Floa
     out = np.empty_like(x)
     _axpby(float(a), x, float(b), y, out)
     return out
+
+
+@dataclass(frozen=True)
+class MatrixCombination:
+    """Ask :meth:`InternalForceAssembler.assemble` for ``w K + c B`` instead of the tangent K.
+
+    The Newton matrix of a step without constraint rows, ``w K + c_M M``, is then written in the
+    assembly pass itself (``out`` starts as ``c B``, the cells add ``w`` times their tangent),
+    without a separate pass over the values.
+
+    Attributes:
+        w: Weight of the tangent.
+        c: Weight of ``other``.
+        other: CSR values of a matrix on the stiffness pattern (the mass). *Shape:* ``(nnz,)``.
+        out: Where the values go; the returned matrix shares it. *Shape:* ``(nnz,)``.
+    """
+
+    w: float
+    c: float
+    other: FloatArray
+    out: FloatArray
 
 
 @dataclass(frozen=True)
@@ -94,7 +121,12 @@ class InternalForceAssembler:
             )
 
     def assemble(
-        self, mode: ForceMode, u_a: FloatArray, u_b: FloatArray, want_tangent: bool
+        self,
+        mode: ForceMode,
+        u_a: FloatArray,
+        u_b: FloatArray,
+        want_tangent: bool,
+        combine: MatrixCombination | None = None,
     ) -> tuple[FloatArray, sp.csr_matrix | None, InvertedCell | None]:
         """Internal force (and tangent w.r.t. u_b) for the scheme's ``mode``.
 
@@ -103,17 +135,27 @@ class InternalForceAssembler:
             u_a: Displacements at t_n. *Shape:* ``(n_dofs,)``.
             u_b: Displacements at t_{n+1} (the Newton unknown). *Shape:* ``(n_dofs,)``.
             want_tangent: Also assemble the tangent.
+            combine: With the tangent, return ``w K + c B`` in ``combine.out`` instead of K.
 
         Returns:
-            (f *shape* ``(n_dofs,)``, K ``(n_dofs, n_dofs)`` CSR or None, first inverted cell
-            or None). The returned matrix is reused by the next call.
+            (f *shape* ``(n_dofs,)``, K (or ``w K + c B``) ``(n_dofs, n_dofs)`` CSR or None,
+            first inverted cell or None). K is reused by the next call; with ``combine`` the
+            matrix's values are ``combine.out``, which the assembler does not keep.
         """
         dim = self.model.dim
         ua = u_a.reshape(-1, dim)
         ub = u_b.reshape(-1, dim)
         f = np.zeros(self.model.n_dofs)
         data = self._matrix.data
-        if want_tangent:
+        scale = 1.0
+        if want_tangent and combine is not None:
+            data = combine.out
+            scale = float(combine.w)
+            if data.shape[0] < PARALLEL_MIN_VALUES:
+                np.multiply(combine.other, combine.c, out=data)
+            else:
+                _scaled_into(float(combine.c), combine.other, data)
+        elif want_tangent:
             data[:] = 0.0
         for k, b in enumerate(self.model.bodies):
             lay, st = self.layouts[k], self._status[k]
@@ -121,11 +163,20 @@ class InternalForceAssembler:
                 int(mode), b.material_model, b.lame_lambda, b.shear_modulus, b.cells,
                 b.geometry.dNdX, b.geometry.wdV, ua, ub, want_tangent, lay.tiles,
                 lay.cell_dofs, self._indptr, lay.offsets, f, data, st, lay.parallel,
+                tangent_scale=scale,
             )  # fmt: skip
             bad = np.flatnonzero(st)
             if bad.size:
                 return f, None, InvertedCell(b.name, int(bad[0]))
-        return f, (self._matrix if want_tangent else None), None
+        if not want_tangent:
+            return f, None, None
+        if combine is None:
+            return f, self._matrix, None
+        A = sp.csr_matrix(
+            (data, self._matrix.indices, self._matrix.indptr), shape=self._matrix.shape
+        )
+        A.has_canonical_format = True  # the stiffness pattern: sorted and unique
+        return f, A, None
 
     def strain_energy(self, u: FloatArray) -> float:
         """Stored energy sum_e int W(C) dV; NaN if a cell is inverted."""
@@ -142,4 +193,10 @@ class InternalForceAssembler:
         return total
 
 
-__all__ = ["BodyLayout", "InternalForceAssembler", "InvertedCell", "linear_combination"]
+__all__ = [
+    "BodyLayout",
+    "InternalForceAssembler",
+    "InvertedCell",
+    "MatrixCombination",
+    "linear_combination",
+]

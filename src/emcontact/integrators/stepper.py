@@ -28,7 +28,11 @@ from numpy.typing import NDArray
 from emcontact._typing import BoolArray, FloatArray, IntArray
 from emcontact.assembly.internal_force import ForceMode
 from emcontact.assembly.sparsity import merge_pattern, merged_values, pattern_positions
-from emcontact.assembly.system import InternalForceAssembler, linear_combination
+from emcontact.assembly.system import (
+    InternalForceAssembler,
+    MatrixCombination,
+    linear_combination,
+)
 from emcontact.assembly.triplets import Triplets
 from emcontact.constraints.nodal import NodalConstraint
 from emcontact.errors import SolverError
@@ -158,6 +162,11 @@ class Stepper:
         self._k_scale = float(np.abs(K0.diagonal()).max(initial=0.0)) * np.sqrt(model.n_dofs)
         self._mass_lu: spla.SuperLU | None = None
         self._X = model.reference.ravel()
+        # two value buffers of the Newton matrix w K + c_M M (steps without enforced rows):
+        # one may be held by the solver's factorisation, the next matrix goes into the other
+        self._values: list[FloatArray] = []
+        self._held_values = -1  # index of the buffer the solver holds, -1: none
+        self._free_values = 0
         self._L = max(model.length_scale(), 1e-300)
         self._row_offsets = np.cumsum([0] + [c.n_rows for c in model.constraints])
         self._contact_offsets = np.cumsum([0] + [c.constraint.n_rows for c in model.contacts])
@@ -266,6 +275,15 @@ class Stepper:
         phi = np.concatenate(phis) if phis else np.zeros(0)
         tol = np.concatenate(tols) if tols else np.zeros(0)
         return f_b, f_k, phi, tol, blocks, Ts
+
+    def _combination(self, co: StepCoefficients) -> MatrixCombination:
+        """Assembly request for ``w K + c_M M`` into the buffer the solver does not hold."""
+        if not self._values:
+            nnz = self._mass_data.shape[0]
+            self._values = [np.empty(nnz), np.empty(nnz)]
+        self._free_values = 1 if self._held_values == 0 else 0
+        out = self._values[self._free_values]
+        return MatrixCombination(co.w_new, co.c_mass, self._mass_data, out)
 
     def _newton_matrix(
         self, K: sp.csr_matrix, co: StepCoefficients, blocks: list[_RowBlock],
@@ -415,7 +433,13 @@ class Stepper:
         try:
             while True:
                 q1 = state.q + d
-                f_int, K, bad = self.assembler.assemble(sch.force_mode, u_n, u_n + d, want_tangent)
+                # without enforced rows the Newton matrix is w K + c_M M itself, written by the
+                # assembly pass into a buffer the solver does not hold
+                plain_rows = m_b == 0 and not active.any()
+                combine = self._combination(co) if want_tangent and plain_rows else None
+                f_int, K, bad = self.assembler.assemble(
+                    sch.force_mode, u_n, u_n + d, want_tangent, combine
+                )
                 if bad is not None:
                     raise StepFailedError(f"inverted element in body {bad.body!r}, cell {bad.cell}")
                 inertia = co.c_mass * (self.model.mass @ (d - co.d_hat)) if co.c_mass else 0.0
@@ -484,10 +508,21 @@ class Stepper:
                         dx = self.solver.solve(-R)
                     else:
                         assert K is not None
-                        A, scale = self._newton_matrix(K, co, blocks, Ts, m)
+                        if combine is not None and not m and not Ts:
+                            A, scale = K, 1.0
+                        else:
+                            if combine is not None:  # rows appeared: the plain tangent after all
+                                _, K, _ = self.assembler.assemble(
+                                    sch.force_mode, u_n, u_n + d, True
+                                )
+                                assert K is not None
+                            A, scale = self._newton_matrix(K, co, blocks, Ts, m)
                         rhs = -np.concatenate([R, scale * phi]) if m else -R
                         self._reuse_key = None
-                        self.solver.factor(A, copy=False)  # A is new and not changed later
+                        self._held_values = -1
+                        self.solver.factor(A, copy=False)  # A is not changed later
+                        if combine is not None and A is K:
+                            self._held_values = self._free_values
                         self._reuse_key = key if can_reuse else None
                         use_old = can_reuse  # the next iterates solve with this factorisation
                         dx = self.solver.solve(rhs)

@@ -402,7 +402,10 @@ class _DirectSolverBase:
         self._pattern = None
         self._do_analyse(A)
         self._pattern = (A.indptr.copy(), A.indices.copy())
-        self._analysed = A
+        # own values: a matrix handed over without a copy may be reused by its owner after a
+        # later factorisation, and the analysis (checkpoints) must keep the values it saw
+        self._analysed = csr_matrix((A.data.copy(), A.indices, A.indptr), shape=A.shape)
+        self._analysed.has_canonical_format = True
         dt = time.perf_counter() - t0
         self.stats.n_analyse += 1
         self.stats.t_analyse += dt

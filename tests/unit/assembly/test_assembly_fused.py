@@ -17,7 +17,7 @@ from emcontact.assembly.internal_force import (
     scatter_vector,
 )
 from emcontact.assembly.sparsity import node_block_offsets
-from emcontact.assembly.system import InternalForceAssembler
+from emcontact.assembly.system import InternalForceAssembler, MatrixCombination
 from tests.conftest import block_model
 
 
@@ -155,3 +155,30 @@ def test_assembled_tangent_pattern_is_canonical(dim) -> None:
     K = asm.pattern.empty_matrix()
     fresh = sp.csr_matrix((K.data, K.indices.copy(), K.indptr.copy()), shape=K.shape)
     assert fresh.has_canonical_format  # computed from the arrays (sorted, no duplicates)
+
+
+@pytest.mark.parametrize("dim", [2, 3])
+def test_combined_assembly_is_the_newton_matrix(dim, rng) -> None:
+    """w K + c B written by the assembly pass equals the combination of the plain tangent."""
+    model = _model(dim, "neo_hookean")
+    asm = InternalForceAssembler(model)
+    X = model.reference
+    ua = 0.03 * rng.standard_normal(X.shape).ravel()
+    ub = ua + 0.02 * rng.standard_normal(X.shape).ravel()
+    f, K, bad = asm.assemble(ForceMode.DISCRETE_GRADIENT, ua, ub, True)
+    assert K is not None and bad is None
+    f, K_plain = f.copy(), K.copy()
+    assert not np.shares_memory(K.data, K_plain.data)  # K is the assembler's buffer
+    B = rng.standard_normal(K.nnz)
+    out = np.full(K.nnz, np.nan)
+    w, c = 0.25, 40.0
+    f2, A, bad = asm.assemble(
+        ForceMode.DISCRETE_GRADIENT, ua, ub, True, MatrixCombination(w, c, B, out)
+    )
+    assert bad is None and A is not None and np.shares_memory(A.data, out)
+    assert np.array_equal(f2, f)
+    expected = w * K_plain.data + c * B
+    assert np.abs(A.data - expected).max() <= 1e-14 * np.abs(expected).max()
+    assert np.array_equal(A.indices, K_plain.indices) and np.array_equal(A.indptr, K_plain.indptr)
+    # the assembler's own tangent buffer is left as it was
+    assert np.array_equal(K.data, K_plain.data)

@@ -231,6 +231,8 @@ def test_factor_without_copy_keeps_the_callers_values(solver: SparseDirectSolver
     assert factored is not None and np.shares_memory(factored.data, A.data)
     assert rel_residual(A, solver.solve(b), b) < 1e-10
     A.data[:] = np.nan  # breaks the contract: the solution check sees it
+    analysed = solver.analysed_matrix
+    assert analysed is not None and np.all(np.isfinite(analysed.data))  # the analysis keeps its own
     with pytest.raises(SolverError):
         solver.solve(b)
 
