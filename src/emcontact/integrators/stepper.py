@@ -37,6 +37,7 @@ from emcontact.assembly.triplets import Triplets
 from emcontact.constraints.nodal import NodalConstraint
 from emcontact.errors import SolverError
 from emcontact.integrators.base import Scheme, State, StepCoefficients
+from emcontact.integrators.residual import newton_residual
 from emcontact.model import Model
 from emcontact.solvers.linear import SparseDirectSolver
 from emcontact.solvers.newton import (
@@ -437,36 +438,32 @@ class Stepper:
                 # assembly pass into a buffer the solver does not hold
                 plain_rows = m_b == 0 and not active.any()
                 combine = self._combination(co) if want_tangent and plain_rows else None
+                u_b = u_n + d
                 f_int, K, bad = self.assembler.assemble(
-                    sch.force_mode, u_n, u_n + d, want_tangent, combine
+                    sch.force_mode, u_n, u_b, want_tangent, combine
                 )
                 if bad is not None:
                     raise StepFailedError(f"inverted element in body {bad.body!r}, cell {bad.cell}")
-                inertia = co.c_mass * (self.model.mass @ (d - co.d_hat)) if co.c_mass else 0.0
+                Md = self.model.mass @ (d - co.d_hat) if co.c_mass else None
                 f_b, f_k, phi, phi_tol, blocks, Ts = self._constraint_terms(
                     state.q, q1, lam, lam_c, active, t1, want_tangent
                 )
-                R = inertia + co.w_new * (f_int - f_ext - f_b - f_k)
-                if r_old is not None:
-                    R = R + co.w_old * r_old
-                if not np.all(np.isfinite(R)):
+                res = newton_residual(
+                    co.c_mass, co.w_new, co.w_old, Md, f_int, f_ext, f_b, f_k, r_old,
+                    self._mass_rows, d, co.d_hat, u_b,
+                )  # fmt: skip
+                if not res.finite:
                     raise StepFailedError("non-finite residual")
-                R_norm = _norm(R)
-                f_ref = max(
-                    _norm(inertia) if co.c_mass else 0.0,
-                    _norm(f_int),
-                    _norm(f_ext),
-                    _norm(f_b + f_k),
-                )
+                R = res.R
+                R_norm = res.norm
+                f_ref = max(res.inertia, res.internal, res.external, res.constraint)
                 m = phi.shape[0]
                 phi_norm = _norm(phi) if m else 0.0
                 # R cannot be resolved below the rounding error of its own evaluation: with
                 # c_M ~ 1/dt^2 the inertia term is a difference of terms of size c_M |M| |d|, and
                 # f_int carries about |K| eps |u| from the rounding of the nodal positions
                 noise = _ROUNDING * (
-                    co.c_mass * _norm(self._mass_rows * (np.abs(d) + np.abs(co.d_hat)))
-                    + f_ref
-                    + co.w_new * self._k_scale * float(np.abs(u_n + d).max(initial=0.0))
+                    co.c_mass * res.mass_scale + f_ref + co.w_new * self._k_scale * res.u_max
                 )
                 tight = REUSE_TIGHTENING if reused else 1.0
                 res_ok = R_norm <= max(tight * opts.residual_tolerance * f_ref, noise)
