@@ -41,6 +41,7 @@ from emcontact.scenario.build import Problem, build
 from emcontact.scenario.load import scenario_from_dict
 from emcontact.simulation import Progress, initial_state, run
 from emcontact.solvers.linear import make_linear_solver, pardiso_available
+from emcontact.solvers.threads import single_threaded_openblas
 
 DT = 0.01
 
@@ -118,16 +119,17 @@ def stepper_loop(problem: Problem, kind: str, n_steps: int) -> dict[str, Any]:
     gc.collect()
     gc.disable()
     try:
-        for _ in range(n_steps):
-            before = (st.t_analyse + st.t_factor, st.t_solve)
-            asm.seconds = 0.0
-            t0 = time.perf_counter()
-            state, rep = stepper.step(state, DT)
-            out["step"].append(time.perf_counter() - t0)
-            out["it"].append(rep.iterations)
-            out["asm"].append(asm.seconds)
-            out["fac"].append(st.t_analyse + st.t_factor - before[0])
-            out["sol"].append(st.t_solve - before[1])
+        with single_threaded_openblas():  # as simulation.run steps
+            for _ in range(n_steps):
+                before = (st.t_analyse + st.t_factor, st.t_solve)
+                asm.seconds = 0.0
+                t0 = time.perf_counter()
+                state, rep = stepper.step(state, DT)
+                out["step"].append(time.perf_counter() - t0)
+                out["it"].append(rep.iterations)
+                out["asm"].append(asm.seconds)
+                out["fac"].append(st.t_analyse + st.t_factor - before[0])
+                out["sol"].append(st.t_solve - before[1])
     finally:
         gc.enable()
     out["n_analyse"] = st.n_analyse

@@ -66,6 +66,7 @@ from emcontact.assembly.sparsity import pattern_positions
 from emcontact.assembly.system import InternalForceAssembler, MatrixCombination
 from emcontact.errors import SolverError
 from emcontact.integrators.base import State
+from emcontact.integrators.residual import newton_residual
 from emcontact.integrators.stepper import Stepper
 from emcontact.model import Model
 from emcontact.scenario.build import build
@@ -177,7 +178,7 @@ class Operations:
         self.f_ext = model.external_force(self.co.load_time)
         self.mass_data = mass_on_pattern(model, asm)
         self.values = np.empty_like(self.mass_data)  # the stepper's Newton matrix buffer
-        self.abs_mass = abs(model.mass)
+        self.mass_rows = np.asarray(abs(model.mass).sum(axis=1)).ravel()
         self.dq = 1e-6 * np.random.default_rng(0).standard_normal(model.n_dofs)
         self.A = self.newton_matrix()
 
@@ -236,23 +237,16 @@ class Operations:
     def stepper_residual(self) -> None:
         model, co, d = self.model, self.co, self.d
         q1 = self.state.q + d
-        inertia = co.c_mass * (model.mass @ (d - co.d_hat))
-        f_c = np.zeros(model.n_dofs)  # constraint forces: none in this model
-        R = inertia + co.w_new * (self.f_int - self.f_ext - f_c)
-        if not np.all(np.isfinite(R)):
+        u_b = self.u_a + d
+        Md = model.mass @ (d - co.d_hat)
+        zero = np.zeros(model.n_dofs)  # constraint and contact forces: none in this model
+        res = newton_residual(
+            co.c_mass, co.w_new, co.w_old, Md, self.f_int, self.f_ext, zero, zero, None,
+            self.mass_rows, d, co.d_hat, u_b,
+        )  # fmt: skip
+        if not res.finite:
             raise RuntimeError("non-finite residual")
-        R_norm = float(np.linalg.norm(R))
-        f_ref = max(
-            float(np.linalg.norm(inertia)),
-            float(np.linalg.norm(self.f_int)),
-            float(np.linalg.norm(self.f_ext)),
-            float(np.linalg.norm(f_c)),
-        )
-        noise = (100.0 * np.finfo(np.float64).eps) * (
-            co.c_mass * float(np.linalg.norm(self.abs_mass @ (np.abs(d) + np.abs(co.d_hat))))
-            + f_ref
-        )
-        _ = q1, R_norm, noise
+        _ = q1, max(res.inertia, res.internal, res.external, res.constraint)
 
     def stepper_update(self) -> None:
         d1 = self.d + self.dq

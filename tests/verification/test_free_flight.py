@@ -104,3 +104,55 @@ def test_reused_factorisations_keep_the_balances_at_rounding_level(dim: int) -> 
     assert counts[True] < (0.8 if dim == 2 else 0.95) * counts[False]
     assert drifts[True] <= E_TOL and drifts[False] <= E_TOL
     assert drifts[True] <= 10.0 * max(drifts[False], 1e-14)  # the same rounding level
+
+
+@pytest.mark.parametrize("dim", [2, 3])
+def test_factorisation_in_use_keeps_its_matrix(dim: int) -> None:
+    # the Newton matrix of these steps is written by the assembly pass into one of two buffers
+    # and handed to the solver without a copy: the values of the factorisation in use (solves,
+    # their residual checks, checkpoints) must stay as they were factorised, across iterations
+    # and across the steps that reuse them
+    from emcontact.integrators.stepper import Stepper
+    from emcontact.scenario.build import build
+    from emcontact.simulation import initial_state
+    from emcontact.solvers.linear import make_linear_solver
+
+    make = bar_2d if dim == 2 else block_3d
+    problem = build(make("energy_momentum", "neo_hookean", dt=0.05, end=2.0))
+    model = problem.model
+    solver = make_linear_solver("superlu")
+    held: list[np.ndarray] = []
+    counts = {"factor": 0, "solve": 0}
+    factor, solve = solver.factor, solver.solve
+
+    def checked_factor(A, **kw):  # type: ignore[no-untyped-def]
+        factor(A, **kw)
+        counts["factor"] += 1
+        held[:] = [solver.factored_matrix.data.copy()]
+
+    def checked_solve(b):  # type: ignore[no-untyped-def]
+        assert np.array_equal(solver.factored_matrix.data, held[0])
+        counts["solve"] += 1
+        return solve(b)
+
+    solver.factor = checked_factor  # type: ignore[method-assign]
+    solver.solve = checked_solve  # type: ignore[method-assign]
+    stepper = Stepper(model, problem.scheme, solver, problem.settings.newton)
+    assemble = stepper.assembler.assemble
+    writes = [0]
+
+    def checked_assemble(*args, **kw):  # type: ignore[no-untyped-def]
+        combine = args[4] if len(args) > 4 else kw.get("combine")
+        if combine is not None and args[3]:  # a Newton matrix is written into combine.out
+            writes[0] += 1
+            in_use = solver.factored_matrix
+            assert in_use is None or not np.shares_memory(combine.out, in_use.data)
+        return assemble(*args, **kw)
+
+    stepper.assembler.assemble = checked_assemble  # type: ignore[method-assign]
+    state = initial_state(model, problem.scheme, stepper)
+    for _ in range(40):
+        state, _ = stepper.step(state, 0.05)
+    # more solves than factorisations: many solves used a factorisation of an earlier iterate
+    assert counts["solve"] > 1.3 * counts["factor"] > 0
+    assert writes[0] >= counts["factor"]  # every factorised matrix came from the assembly pass

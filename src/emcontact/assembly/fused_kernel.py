@@ -36,9 +36,11 @@ from emcontact.materials.base import WORK_SLOTS, algorithmic_stress_work, stress
 
 _FASTMATH = {"contract", "reassoc", "nsz", "arcp"}
 """LLVM flags of the cell loops: fused multiply-adds and reordered sums (about 8 % faster on
-the tori). Infinities and NaN keep their IEEE meaning (the ``det F <= 0`` checks rely on it),
-and the material kernels, compiled on their own, keep strict IEEE arithmetic: the Gonzalez
-correction divides a difference of energies by ``|C_b - C_a|^2``."""
+the tori). Infinities and NaN keep their IEEE meaning (no ``nnan``/``ninf``), so non-finite
+values are still detected; ``det F`` (inlined) may round differently, so an exactly degenerate
+cell (det F = 0) can come out at +-1 ulp of zero. The material kernels, compiled on their own,
+keep strict IEEE arithmetic: the Gonzalez correction divides a difference of energies by
+``|C_b - C_a|^2``."""
 
 
 @njit(cache=True, inline="always", fastmath=_FASTMATH)
@@ -192,15 +194,15 @@ def _cells_impl(  # type: ignore[no-untyped-def]
             U2 = U[dim - 1]
             for a in range(nen):
                 ka = ke[a]
-                c0 = dNt[0, a]
-                c1 = dNt[1, a]
+                g0 = dNt[0, a]
+                g1 = dNt[1, a]
                 if dim == 3:
-                    c2 = dNt[2, a]
+                    g2 = dNt[2, a]
                     for m in range(n_row):
-                        ka[m] += c0 * U0[m] + c1 * U1[m] + c2 * U2[m]
+                        ka[m] += g0 * U0[m] + g1 * U1[m] + g2 * U2[m]
                 else:
                     for m in range(n_row):
-                        ka[m] += c0 * U0[m] + c1 * U1[m]
+                        ka[m] += g0 * U0[m] + g1 * U1[m]
         status[c] = st
         if st != 0 or not scatter:
             continue

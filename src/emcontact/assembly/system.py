@@ -21,34 +21,13 @@ from emcontact.model import Model
 
 
 @njit(cache=True, parallel=True)
-def _axpby(a, x, b, y, out):  # type: ignore[no-untyped-def]
-    for i in prange(x.shape[0]):
-        out[i] = a * x[i] + b * y[i]
-
-
-@njit(cache=True, parallel=True)
 def _scaled_into(a, x, out):  # type: ignore[no-untyped-def]
     for i in prange(x.shape[0]):
         out[i] = a * x[i]
 
 
 PARALLEL_MIN_VALUES = 200_000
-"""Below this many values the NumPy expression is faster than starting the threads."""
-
-
-def linear_combination(a: float, x: FloatArray, b: float, y: FloatArray) -> FloatArray:
-    """``a x + b y`` in one parallel pass: the values of the NumPy expression, bit for bit.
-
-    For the Newton matrix ``w K + c_M M`` on the stiffness pattern (``x``, ``y``: CSR values of
-    one pattern, *shape* ``(nnz,)``); NumPy takes three passes and two temporaries, which is
-    still faster for small patterns (below :data:`PARALLEL_MIN_VALUES`).
-    """
-    if x.shape[0] < PARALLEL_MIN_VALUES:
-        out: FloatArray = a * x + b * y
-        return out
-    out = np.empty_like(x)
-    _axpby(float(a), x, float(b), y, out)
-    return out
+"""Below this many values a NumPy pass is faster than starting the threads."""
 
 
 @dataclass(frozen=True)
@@ -198,5 +177,4 @@ __all__ = [
     "InternalForceAssembler",
     "InvertedCell",
     "MatrixCombination",
-    "linear_combination",
 ]

@@ -11,8 +11,9 @@ For the increment ``d = q_{n+1} - q_n`` the residual of the momentum balance is
 rounding floor of its evaluation, so besides ``R`` it needs ``|c_M M (d - d_hat)|``,
 ``|f_int|``, ``|f_ext|``, ``|f_b + f_k|``, ``|m_abs * (|d| + |d_hat|)|`` (``m_abs`` the row sums of
 ``|M|``) and ``max |u_{n+1}|``. NumPy forms them in about 25 passes over the vectors with as
-many temporaries; :func:`newton_residual` does it in one compiled pass (the same terms, summed in
-another order: equal to round-off).
+many temporaries; :func:`newton_residual` does it in one compiled pass. ``R`` is the NumPy
+expression bit for bit (the same operations per entry); the norms are sums in another order than
+NumPy's, equal to round-off.
 """
 
 from __future__ import annotations
@@ -31,11 +32,10 @@ _NONE = np.zeros(0)
 
 @njit(cache=True)
 def _residual(  # type: ignore[no-untyped-def]
-    c_mass, w_new, w_old, Md, f_int, f_ext, f_b, f_k, r_old, mass_rows, d, d_hat, u_b,
+    c_mass, w_new, w_old, has_mass, Md, f_int, f_ext, f_b, f_k, has_old, r_old, mass_rows, d,
+    d_hat, u_b,
 ):  # fmt: skip
     n = f_int.shape[0]
-    has_mass = Md.shape[0] == n
-    has_old = r_old.shape[0] == n
     R = np.empty(n)
     finite = True
     s_r = 0.0
@@ -117,9 +117,16 @@ def newton_residual(
         d_hat: The scheme's reference increment. *Shape:* ``(n_dofs,)``.
         u_b: Displacements at t_{n+1}. *Shape:* ``(n_dofs,)``.
     """
+    n = f_int.shape[0]
+    vectors = {"Md": Md, "f_ext": f_ext, "f_b": f_b, "f_k": f_k, "r_old": r_old}
+    vectors.update(mass_rows=mass_rows, d=d, d_hat=d_hat, u_b=u_b)
+    for name, v in vectors.items():
+        if v is not None and v.shape != (n,):
+            raise ValueError(f"{name} has shape {v.shape}, expected ({n},)")
     out = _residual(
-        float(c_mass), float(w_new), float(w_old), _NONE if Md is None else Md, f_int, f_ext,
-        f_b, f_k, _NONE if r_old is None else r_old, mass_rows, d, d_hat, u_b,
+        float(c_mass), float(w_new), float(w_old), Md is not None, _NONE if Md is None else Md,
+        f_int, f_ext, f_b, f_k, r_old is not None, _NONE if r_old is None else r_old, mass_rows,
+        d, d_hat, u_b,
     )  # fmt: skip
     R, finite, s_r, s_in, s_int, s_ext, s_c, s_m, u_max = out
     return Residual(

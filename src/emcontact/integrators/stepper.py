@@ -28,11 +28,7 @@ from numpy.typing import NDArray
 from emcontact._typing import BoolArray, FloatArray, IntArray
 from emcontact.assembly.internal_force import ForceMode
 from emcontact.assembly.sparsity import merge_pattern, merged_values, pattern_positions
-from emcontact.assembly.system import (
-    InternalForceAssembler,
-    MatrixCombination,
-    linear_combination,
-)
+from emcontact.assembly.system import InternalForceAssembler, MatrixCombination
 from emcontact.assembly.triplets import Triplets
 from emcontact.constraints.nodal import NodalConstraint
 from emcontact.errors import SolverError
@@ -103,7 +99,7 @@ _EPS = float(np.finfo(np.float64).eps)
 INC_FLOOR = 1.0  # the increment bound of a reused step: not below eps |q_{n+1}|
 
 
-def _norm(x: FloatArray | float) -> float:
+def _norm(x: FloatArray) -> float:
     """Euclidean norm of a vector, bit for bit ``np.linalg.norm`` (which sums ``x.dot(x)``).
 
     Without its argument handling, which costs more than the sum on small models' vectors.
@@ -296,11 +292,6 @@ class Stepper:
         """
         n = self.model.n_dofs
         w = co.w_new
-        if not m and not Ts:  # the stiffness pattern itself: no triplets, no sorting
-            values = linear_combination(w, K.data, co.c_mass, self._mass_data)
-            A = sp.csr_matrix((values, K.indices, K.indptr), shape=K.shape)
-            A.has_canonical_format = True  # the assembler's pattern is sorted and unique
-            return A, 1.0
         rows: list[IntArray] = []
         cols: list[IntArray] = []
         vals: list[FloatArray] = []
@@ -436,7 +427,7 @@ class Stepper:
                 q1 = state.q + d
                 # without enforced rows the Newton matrix is w K + c_M M itself, written by the
                 # assembly pass into a buffer the solver does not hold
-                plain_rows = m_b == 0 and not active.any()
+                plain_rows = not self.model.constraints and not active.any()
                 combine = self._combination(co) if want_tangent and plain_rows else None
                 u_b = u_n + d
                 f_int, K, bad = self.assembler.assemble(
@@ -505,20 +496,15 @@ class Stepper:
                         dx = self.solver.solve(-R)
                     else:
                         assert K is not None
-                        if combine is not None and not m and not Ts:
+                        if combine is not None:  # no rows: K is w K + c_M M already
                             A, scale = K, 1.0
                         else:
-                            if combine is not None:  # rows appeared: the plain tangent after all
-                                _, K, _ = self.assembler.assemble(
-                                    sch.force_mode, u_n, u_n + d, True
-                                )
-                                assert K is not None
                             A, scale = self._newton_matrix(K, co, blocks, Ts, m)
                         rhs = -np.concatenate([R, scale * phi]) if m else -R
                         self._reuse_key = None
                         self._held_values = -1
                         self.solver.factor(A, copy=False)  # A is not changed later
-                        if combine is not None and A is K:
+                        if combine is not None:
                             self._held_values = self._free_values
                         self._reuse_key = key if can_reuse else None
                         use_old = can_reuse  # the next iterates solve with this factorisation

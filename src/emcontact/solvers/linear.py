@@ -189,17 +189,19 @@ def _all_finite(x: FloatArray) -> bool:
     A finite sum proves it in one pass without a temporary; only a non-finite sum (NaN, an
     infinity, or an overflow of finite values) checks each entry.
     """
-    if math.isfinite(float(np.add.reduce(x, axis=None))):
+    with np.errstate(over="ignore", invalid="ignore"):
+        total = float(np.add.reduce(x, axis=None))
+    if math.isfinite(total):
         return True
     return bool(np.all(np.isfinite(x)))
 
 
 def _prepare_matrix(A: Any, backend: str, copy: bool = True) -> csr_matrix:
-    """Own canonical CSR float64 copy of ``A`` (sorted indices, no duplicates).
+    """Canonical CSR float64 form of ``A`` (sorted indices, no duplicates), with its own values.
 
     Explicit zeros are kept, so that a pattern with explicitly stored zeros stays stable.
-    ``copy=False`` takes an ``A`` that is already canonical CSR float64 as it is (the pattern
-    arrays are shared in either case).
+    ``copy=False`` takes the values of an ``A`` that is already canonical CSR float64 without a
+    copy (the pattern arrays are shared in either case).
     """
     if not sp.issparse(A):
         raise TypeError(f"expected a scipy sparse matrix, got {type(A).__name__}")
@@ -291,19 +293,21 @@ class _DirectSolverBase:
         """Numeric factorisation of ``A``, re-analysing first if its pattern changed.
 
         Args:
-            A: Square sparse matrix, shape (n, n). Copied; the caller may change it afterwards.
+            A: Square sparse matrix, shape (n, n). Copied (unless ``copy`` is False): the
+                caller may change it afterwards.
             copy: False keeps the values of an ``A`` that is canonical CSR float64 without a
-                copy (the Newton loop's fresh matrices); the caller must not change them.
+                copy (the Newton loop's matrices); the caller must not change them while this
+                factorisation is in use.
 
         Raises:
             SolverError: ``A`` is singular, has non-finite values, or the backend failed.
         """
         t0 = time.perf_counter()
+        self._A = None  # a failed call leaves no factorisation (nor a matrix) behind
         C = _prepare_matrix(A, self.name, copy)
         t_an = 0.0
         if not self.has_pattern(C):
             t_an = self._analyse_prepared(C)
-        self._A = None
         nnz = self._do_factor(C)
         self._A = C
         self.stats.n_factor += 1

@@ -51,3 +51,9 @@ def test_non_finite_residual_is_reported(bad: float) -> None:
     # large finite entries whose squares overflow are still finite
     f_int = np.full(n, 1e200)
     assert newton_residual(1.0, 1.0, 0.0, z, f_int, z, z, z, None, z, z, z, z).finite
+
+
+def test_vectors_of_the_wrong_length_are_refused() -> None:
+    z = np.zeros(5)
+    with pytest.raises(ValueError, match="r_old has shape"):
+        newton_residual(1.0, 1.0, 0.5, z, z, z, z, z, np.zeros(4), z, z, z, z)

@@ -19,8 +19,8 @@ def _openblas_threads() -> list[int]:
 @pytest.fixture()
 def two_openblas_threads():  # type: ignore[no-untyped-def]
     """OpenBLAS pools set to two threads for the test (the count a 2-core machine starts with)."""
-    if not _openblas_threads():
-        pytest.fail("no OpenBLAS library found: NumPy and SciPy wheels bring one each")
+    if not _openblas_threads():  # e.g. a NumPy built against MKL: nothing to limit
+        pytest.skip("no OpenBLAS library loaded (the NumPy and SciPy wheels bring one each)")
     with threadpool_limits(limits=2, user_api="blas"):
         yield
 
