@@ -16,10 +16,8 @@ formed as ``U_JibK = sum_L H_iJkL dN_bL`` and then ``K_aibk += sum_J dN_aJ U_Jib
 the 72 contiguous entries (i, b, k) of node a's rows, which the compiler vectorises; the Voigt
 B-matrix form needs about 4300, in short loops.
 
-The loops are compiled with strict IEEE arithmetic. (LLVM's fast-math flags made the kernel about
-8 % faster, but numba passes them on to every function compiled from inside it, here the
-material kernels: their results then depend on which kernel was compiled first, and a resumed
-run is no longer the same bit for bit.)
+The cell loops are compiled with :data:`_FASTMATH` (contraction to fused multiply-adds and
+reassociation of sums), which changes the values at the level of round-off only.
 
 Cells are processed colour by colour in tiles (:mod:`emcontact.assembly.colouring`), the
 tiles of one colour in parallel; every global entry receives its contributions in the same
@@ -36,8 +34,18 @@ from emcontact.assembly.colouring import TileColouring
 from emcontact.assembly.internal_force import _det, _right_cauchy_green
 from emcontact.materials.base import WORK_SLOTS, algorithmic_stress_work, stress_tangent_work
 
+_FASTMATH = {"contract", "reassoc", "nsz", "arcp"}
+"""LLVM flags of the cell loops: fused multiply-adds and reordered sums (about 8 % faster on
+the tori). Infinities and NaN keep their IEEE meaning (no ``nnan``/``ninf``), so non-finite
+values are still detected; ``det F`` (inlined) may round differently, so an exactly degenerate
+cell (det F = 0) can come out at +-1 ulp of zero. numba passes these flags on to the functions
+it compiles from inside the loops unless their own are set: the material kernels set
+``fastmath=False`` (:func:`emcontact.materials.wrapper.jit`) and keep strict IEEE arithmetic
+whatever is compiled first (the Gonzalez correction divides a difference of energies by
+``|C_b - C_a|^2``), which bit-for-bit resumes rely on."""
 
-@njit(cache=True, inline="always")
+
+@njit(cache=True, inline="always", fastmath=_FASTMATH)
 def _gradient(dim, nen, ue, dNt, F):  # type: ignore[no-untyped-def]
     """F = I + sum_{a >= 1} ue[:, a] (x) dNt[:, a] (ue relative to the first node)."""
     for i in range(dim):
@@ -48,7 +56,7 @@ def _gradient(dim, nen, ue, dNt, F):  # type: ignore[no-untyped-def]
             F[i, J] = s
 
 
-@njit(cache=True, inline="always")
+@njit(cache=True, inline="always", fastmath=_FASTMATH)
 def _cells_impl(  # type: ignore[no-untyped-def]
     dim, nen, lo, hi, order, mode, model, lam, mu, cells, dNdX, wdV, ua, ub, want_tangent,
     cell_dofs, indptr, offsets, f, data, status, scatter, wscale,
@@ -213,7 +221,7 @@ def _cells_impl(  # type: ignore[no-untyped-def]
                             data[p + k] += wscale * ke[a, m + k]
 
 
-@njit(cache=True)
+@njit(cache=True, fastmath=_FASTMATH)
 def _cells(  # type: ignore[no-untyped-def]
     lo, hi, order, mode, model, lam, mu, cells, dNdX, wdV, ua, ub, want_tangent, cell_dofs,
     indptr, offsets, f, data, status, scatter, wscale,

@@ -69,8 +69,13 @@ _KernelT = TypeVar("_KernelT", bound=Callable[..., Any])
 
 
 def _jit(func: _KernelT) -> _KernelT:
-    """Compile ``func`` with ``numba.njit(cache=True)``, keeping its static signature."""
-    return cast(_KernelT, njit(cache=True)(func))
+    """Compile ``func`` with ``numba.njit(cache=True)``, keeping its static signature.
+
+    Strict IEEE arithmetic explicitly (``fastmath=False``), see
+    :func:`emcontact.materials.wrapper.jit`: the element loops are compiled with fast-math
+    flags, which numba would otherwise pass on to these kernels.
+    """
+    return cast(_KernelT, njit(cache=True, fastmath=False)(func))
 
 
 class HyperelasticMaterial(Protocol):

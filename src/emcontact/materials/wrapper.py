@@ -21,17 +21,19 @@ KernelT = TypeVar("KernelT", bound=Callable[..., Any])
 
 
 def jit(func: KernelT) -> KernelT:
-    """Compile ``func`` with ``numba.njit(cache=True)``, keeping its static signature."""
-    return cast(KernelT, njit(cache=True)(func))
+    """Compile ``func`` with ``numba.njit(cache=True)``, keeping its static signature.
+
+    ``fastmath=False`` is explicit: numba compiles a kernel called from a fast-math caller (the
+    element loops) with the caller's flags unless its own are set, and the material kernels
+    must keep strict IEEE arithmetic whatever calls them first (the Gonzalez correction divides
+    a difference of energies by ``|C_b - C_a|^2``; bit-for-bit resumes need one result).
+    """
+    return cast(KernelT, njit(cache=True, fastmath=False)(func))
 
 
 def jit_inline(func: KernelT) -> KernelT:
-    """As :func:`jit`, and inlined into numba callers (``inline="always"``).
-
-    For the small kernels that the element loops call per Gauss point: inlined, the tensor
-    dimension is a compile-time constant there and the fixed-size loops unroll.
-    """
-    return cast(KernelT, njit(cache=True)(func))
+    """As :func:`jit`, for the small kernels that the element loops call per Gauss point."""
+    return cast(KernelT, njit(cache=True, fastmath=False)(func))
 
 
 def as_tensor(C: FloatArray, name: str) -> FloatArray:
