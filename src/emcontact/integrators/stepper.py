@@ -162,8 +162,6 @@ class Stepper:
         # two value buffers of the Newton matrix w K + c_M M (steps without enforced rows):
         # one may be held by the solver's factorisation, the next matrix goes into the other
         self._values: list[FloatArray] = []
-        self._held_values = -1  # index of the buffer the solver holds, -1: none
-        self._free_values = 0
         self._L = max(model.length_scale(), 1e-300)
         self._row_offsets = np.cumsum([0] + [c.n_rows for c in model.constraints])
         self._contact_offsets = np.cumsum([0] + [c.constraint.n_rows for c in model.contacts])
@@ -278,8 +276,10 @@ class Stepper:
         if not self._values:
             nnz = self._mass_data.shape[0]
             self._values = [np.empty(nnz), np.empty(nnz)]
-        self._free_values = 1 if self._held_values == 0 else 0
-        out = self._values[self._free_values]
+        out = self._values[0]
+        held = self.solver.factored_matrix  # its values may be one of the buffers (no copy)
+        if held is not None and np.may_share_memory(held.data, out):
+            out = self._values[1]
         return MatrixCombination(co.w_new, co.c_mass, self._mass_data, out)
 
     def _newton_matrix(
@@ -502,10 +502,7 @@ class Stepper:
                             A, scale = self._newton_matrix(K, co, blocks, Ts, m)
                         rhs = -np.concatenate([R, scale * phi]) if m else -R
                         self._reuse_key = None
-                        self._held_values = -1
                         self.solver.factor(A, copy=False)  # A is not changed later
-                        if combine is not None:
-                            self._held_values = self._free_values
                         self._reuse_key = key if can_reuse else None
                         use_old = can_reuse  # the next iterates solve with this factorisation
                         dx = self.solver.solve(rhs)

@@ -336,7 +336,7 @@ class _DirectSolverBase:
         n = self._A.shape[0]
         if rhs.ndim not in (1, 2) or rhs.shape[0] != n:
             raise ValueError(f"right-hand side of shape {rhs.shape} does not fit a {n}x{n} matrix")
-        if not np.all(np.isfinite(rhs)):
+        if not _all_finite(rhs):
             raise SolverError(f"{self.name}: the right-hand side contains non-finite values")
         try:
             x = self._do_solve(rhs)
@@ -417,7 +417,7 @@ class _DirectSolverBase:
 
     def _solution_problem(self, b: FloatArray, x: FloatArray) -> str | None:
         """Describe what is wrong with ``x`` as a solution of ``A x = b`` (None: nothing)."""
-        if not np.all(np.isfinite(x)):
+        if not _all_finite(x):
             return "the solution contains non-finite values"
         if self.residual_tol is None:
             return None
@@ -691,7 +691,6 @@ class PardisoSolver(_DirectSolverBase):
         ps.perm = np.zeros(1, dtype=np.int32)
         self._ps: Any = ps
         self._args = _PardisoArgs(ps)  # holds the analysed pattern's one-based index arrays
-        self._analysed_values: FloatArray | None = None  # values seen by the last analysis
         self._finalizer = weakref.finalize(self, _pardiso_release, self._args)
 
     @property
@@ -729,7 +728,6 @@ class PardisoSolver(_DirectSolverBase):
         if error != 0:
             _pardiso_release(self._args)
         self._check(error, "analysis (phase 11)")
-        self._analysed_values = A.data.copy()
 
     def _do_factor(self, A: csr_matrix) -> int:
         n = A.shape[0]
@@ -755,9 +753,8 @@ class PardisoSolver(_DirectSolverBase):
             return False
         # The matching and scaling of the analysis fit the factorised values only if they are
         # the same; then a new analysis cannot help.
-        if self._analysed_values is not None and np.array_equal(
-            self._A.data, self._analysed_values
-        ):
+        analysed = self._analysed
+        if analysed is not None and np.array_equal(self._A.data, analysed.data):
             return False
         # Re-analyse with the current values and factorise again; the time is booked as
         # analysis and factorisation, not as solve.
@@ -775,7 +772,6 @@ class PardisoSolver(_DirectSolverBase):
 
     def _do_release(self) -> None:
         _pardiso_release(self._args)
-        self._analysed_values = None
 
 
 # ---------------------------------------------------------------------------------------------
