@@ -317,7 +317,9 @@ def run(
                 solver.factor(
                     sp.csr_matrix((resume_from.solver_factor, A.indices, A.indptr), shape=A.shape)
                 )
-                stepper.restore_reusable_factorisation(resume_from.reuse_factorisation)
+                stepper.restore_reusable_factorisation(
+                    resume_from.reuse_factorisation, resume_from.reuse_rows
+                )
         rows = output.resume(model, resume_from)
     k, work, control = position.nominal_steps, position.work, position.control
     pending = list(position.pending_segmentation)
@@ -361,6 +363,7 @@ def run(
                 solver.analysed_matrix,
                 fingerprint,
                 reuse_factorisation=stepper.reusable_factorisation,
+                reuse_rows=stepper.reusable_rows,
                 solver_factor=_factor_values(solver, stepper),
             ),
         )

@@ -21,6 +21,8 @@ flat there, exactly as with the segment normals of the 2D block.
 
 from __future__ import annotations
 
+from collections.abc import Mapping
+
 import numpy as np
 
 from emcontact._typing import BoolArray, FloatArray, IntArray
@@ -42,6 +44,12 @@ from emcontact.contact.rows import WeightedGapRows
 from emcontact.solvers.newton import StepFailedError
 
 SLIVER = WeightedGapRows.SLIVER
+
+HESSIAN_REUSE_STEPS = 10
+"""The second derivatives of a pair (for the Newton matrices only) are computed again after
+this many steps; until then those of the step they were computed in are used. They cost about
+24 x 48 segmentations per pair (differences of complex-step gradients), and a persistent
+contact keeps most pairs from one step to the next."""
 
 
 def face_areas(x: FloatArray, faces: IntArray) -> FloatArray:
@@ -85,9 +93,12 @@ class MortarContact3D(WeightedGapRows):
         self._margin = float(margin)
         self._L = float(length_scale)
         self._tributary = np.zeros(self.n_rows)
-        # second derivatives (4, 24, 24) per (nonmortar face, mortar face) key, kept for one
-        # step (a redefinition of the step's pairs keeps them: same q_n)
+        # second derivatives (4, 24, 24) per (nonmortar face, mortar face) key and the step
+        # (count of begin_step calls with a new q_n) they were computed in: kept while the pair
+        # stays a candidate, for HESSIAN_REUSE_STEPS steps (Newton matrices only)
         self._hessians: dict[int, FloatArray] = {}
+        self._hessian_step: dict[int, int] = {}
+        self._step_count = 0
         self._hessian_qn: FloatArray | None = None
         self._set_pairs(np.empty((0, 2), dtype=np.int64))
 
@@ -101,10 +112,17 @@ class MortarContact3D(WeightedGapRows):
 
     def begin_step(self, q_n: FloatArray, q_guess: FloatArray) -> None:
         """Candidate pairs from the boxes of both configurations, inflated by the margin."""
-        if q_n is not self._hessian_qn:  # a new step (not a redefinition of this one)
-            self._hessians = {}
+        new_step = q_n is not self._hessian_qn  # (not a redefinition of this step)
+        if new_step:
+            self._step_count += 1
             self._hessian_qn = q_n
         self._set_pairs(self._define_step(q_n, q_guess))
+        if new_step:  # forget the second derivatives of old pairs and old ones
+            keep = set(self._pair_keys.tolist())
+            oldest = self._step_count - HESSIAN_REUSE_STEPS
+            for key in [k for k, at in self._hessian_step.items() if k not in keep or at <= oldest]:
+                del self._hessians[key]
+                del self._hessian_step[key]
         quarter = 0.25 * face_areas(q_n.reshape(-1, 3), self._s)
         self._tributary = rows_sum(
             np.repeat(quarter[:, None], 4, axis=1), self._row_of[self._s], self.n_rows
@@ -138,6 +156,41 @@ class MortarContact3D(WeightedGapRows):
             return mortar_weighted_gap_gradient_3d(local)
         except SegmentationError as exc:
             raise self._guard(exc, pairs) from exc
+
+    # -- memory ---------------------------------------------------------------------------
+    def step_memory(self) -> dict[str, np.ndarray]:
+        """The kept second derivatives (keys, step computed in, values) and the step count."""
+        keys = np.array(sorted(self._hessians), dtype=np.int64)
+        values = (
+            np.stack([self._hessians[int(k)] for k in keys])
+            if keys.size
+            else np.zeros((0, 4, 24, 24))
+        )
+        return {
+            "hessian_keys": keys,
+            "hessian_steps": np.array([self._hessian_step[int(k)] for k in keys], dtype=np.int64),
+            "hessian_values": values,
+            "step_count": np.array([self._step_count], dtype=np.int64),
+        }
+
+    def restore_step_memory(self, memory: Mapping[str, np.ndarray]) -> None:
+        """Restore what :meth:`step_memory` returned."""
+        names = {"hessian_keys", "hessian_steps", "hessian_values", "step_count"}
+        if set(memory) != names:
+            raise ValueError(
+                f"contact {self._label!r}: step memory has {sorted(memory)}, expected "
+                f"{sorted(names)}"
+            )
+        keys = np.asarray(memory["hessian_keys"], dtype=np.int64)
+        steps = np.asarray(memory["hessian_steps"], dtype=np.int64)
+        values = np.asarray(memory["hessian_values"], dtype=np.float64)
+        count = np.asarray(memory["step_count"], dtype=np.int64)
+        k = keys.shape[0] if keys.ndim == 1 else -1
+        if k < 0 or steps.shape != (k,) or values.shape != (k, 4, 24, 24) or count.shape != (1,):
+            raise ValueError(f"contact {self._label!r}: step memory of inconsistent shapes")
+        self._hessians = {int(key): values[i].copy() for i, key in enumerate(keys)}
+        self._hessian_step = {int(key): int(steps[i]) for i, key in enumerate(keys)}
+        self._step_count = int(count[0])
 
     # -- Constraint protocol ----------------------------------------------------------------
     def values(self, q: FloatArray, t: float = 0.0) -> FloatArray:
@@ -189,9 +242,10 @@ class MortarContact3D(WeightedGapRows):
         Gonzalez correction, which vanishes as the step converges to a smooth motion), and
         :math:`\sum_A\lambda_A\nabla^2\tilde g_A(q_{n+1})` for the endpoint form. Only pairs
         whose rows carry a multiplier are evaluated, and each pair's four second derivatives
-        are kept for the rest of the step once computed (at the first iterate that loads the
-        pair): the Newton matrix is then exact up to the drift of that iterate, which changes
-        the convergence rate of Newton only, never the converged step. With ``rows``, the
+        are kept once computed (at the first iterate that loads the pair), for
+        :data:`HESSIAN_REUSE_STEPS` steps while the pair stays a candidate: the Newton matrix
+        is then exact up to the drift since that iterate, which changes the convergence rate
+        of Newton only, never the converged step. With ``rows``, the
         other pairs of those rows are included as zero blocks (the pattern then depends on
         ``rows`` only).
         """
@@ -213,6 +267,7 @@ class MortarContact3D(WeightedGapRows):
                 raise self._guard(exc, new) from exc
             for k, p in enumerate(new):
                 self._hessians[int(keys[p])] = h[k]
+                self._hessian_step[int(keys[p])] = self._step_count
         factor = 1.0 if mode is ForceMode.ENDPOINT else 0.5
         hs = np.stack([self._hessians[int(keys[p])] for p in loaded])
         k = factor * np.einsum("pa,paij->pij", lp[loaded], hs)

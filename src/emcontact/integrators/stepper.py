@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import dataclasses
 import math
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -35,6 +36,7 @@ from emcontact.errors import SolverError
 from emcontact.integrators.base import Scheme, State, StepCoefficients
 from emcontact.integrators.residual import newton_residual
 from emcontact.model import Model
+from emcontact.solvers.bordered import BorderedSystem
 from emcontact.solvers.linear import SparseDirectSolver
 from emcontact.solvers.newton import (
     REUSE_CONTRACTION,
@@ -69,6 +71,18 @@ class _Solution:
     residual_reference: float
     constraint_norm: float
     work: float
+    settled: bool = True  # False: stopped before convergence because the active set changes
+
+
+_SetCheck = Callable[[FloatArray, FloatArray], bool]
+"""Whether the active set changes at an iterate (q_{n+1}, contact multipliers)."""
+
+ACTIVE_SET_CHECK = 1e-6
+"""A Newton solve with contact rows checks the active set once, at the first iterate with
+||R|| <= ACTIVE_SET_CHECK F_ref and every |Phi_A| <= tolerance_A / ACTIVE_SET_CHECK (gaps
+within about 1e-4 of the model size): if the set changes there, the solve stops and the next
+set starts from that iterate instead of from the converged one. A step is accepted only after a
+converged solve whose set does not change."""
 
 
 _CsrPlan = tuple[int, IntArray, IntArray, IntArray, IntArray, NDArray[np.int32], NDArray[np.int32]]
@@ -95,6 +109,14 @@ def _csr_plan(
     return (size, rows.copy(), cols.copy(), k_slot, x_slot, indices, indptr)
 
 
+MAX_BORDER = 32
+"""At most this many contact rows may differ from those of a held factorisation for a solve to
+use it (through :class:`~emcontact.solvers.bordered.BorderedSystem`); with more, the Newton
+matrix is factorised afresh: the border costs one solve per changed row."""
+
+ReuseKey = tuple[float, float, float]
+"""(c_M, w, s) of a factored Newton matrix: its coefficients and its multiplier scale."""
+
 _EPS = float(np.finfo(np.float64).eps)
 INC_FLOOR = 1.0  # the increment bound of a reused step: not below eps |q_{n+1}|
 
@@ -105,6 +127,11 @@ def _norm(x: FloatArray) -> float:
     Without its argument handling, which costs more than the sum on small models' vectors.
     """
     return math.sqrt(float(np.dot(x, x)))
+
+
+def _close(a: float, b: float) -> bool:
+    """Equal up to rounding-level differences (relative 1e-8)."""
+    return abs(a - b) <= 1e-8 * max(abs(a), abs(b))
 
 
 def _coo_parts(M: sp.spmatrix | Triplets) -> tuple[np.ndarray, np.ndarray, FloatArray]:
@@ -168,25 +195,58 @@ class Stepper:
         # how the triplets of the last Newton matrix map onto CSR storage (reused while the
         # triplet pattern repeats, i.e. for every iteration of one Newton solve)
         self._csr_plan: _CsrPlan | None = None
-        # (c_M, w) of the Newton matrix whose factorisation the solver holds, when later steps
-        # may reuse it (no constraint rows enforced); None otherwise
-        self._reuse_key: tuple[float, float] | None = None
+        # (c_M, w, s) of the Newton matrix whose factorisation the solver holds, when later
+        # iterates and steps may reuse it (no bilateral rows); None otherwise. Its contact rows
+        # are the step's final active set (see the end of :meth:`step`).
+        self._reuse_key: ReuseKey | None = None
+        self._reuse_active = np.zeros(model.n_contact_rows, dtype=bool)
 
     # -- factorisation reuse ----------------------------------------------------------------
     @property
-    def reusable_factorisation(self) -> tuple[float, float] | None:
-        """(c_M, w) of the Newton matrix whose factorisation the solver holds for later steps.
+    def reusable_factorisation(self) -> ReuseKey | None:
+        """(c_M, w, s) of the Newton matrix whose factorisation the solver holds for later steps.
 
-        None when the next step starts with a new factorisation. A checkpoint keeps it with
-        the solver's factored matrix, so that a resumed run reuses the same factors.
+        s is the multiplier scale of its contact rows (1 without rows), which are
+        :attr:`reusable_rows`. None when the next step starts with a new factorisation. A
+        checkpoint keeps both with the solver's factored matrix, so that a resumed run reuses
+        the same factors.
         """
         return self._reuse_key
 
-    def restore_reusable_factorisation(self, key: tuple[float, float] | None) -> None:
-        """Mark the solver's current factorisation as reusable (``key``) or not (None)."""
-        if key is not None and self.solver.factored_matrix is None:
+    @property
+    def reusable_rows(self) -> BoolArray | None:
+        """The contact rows of the reusable factorisation (None when there is none).
+
+        *Shape:* ``(n_contact_rows,)``. They may differ from the last step's active rows: a
+        step whose rows changed solves with a bordered system (:data:`MAX_BORDER`).
+        """
+        return None if self._reuse_key is None else self._reuse_active.copy()
+
+    def restore_reusable_factorisation(
+        self, key: tuple[float, ...] | None, active: BoolArray | None = None
+    ) -> None:
+        """Mark the solver's current factorisation as reusable (``key``) or not (None).
+
+        ``key`` is (c_M, w, s), or (c_M, w) for a matrix without rows (s = 1); ``active`` the
+        contact rows of the factored matrix (None: none).
+        """
+        if key is None:
+            self._reuse_key = None
+            return
+        if self.solver.factored_matrix is None:
             raise ValueError("no factorisation to reuse")
-        self._reuse_key = None if key is None else (float(key[0]), float(key[1]))
+        if len(key) not in (2, 3):
+            raise ValueError(f"a reuse key has 2 or 3 entries, not {len(key)}")
+        n_c = self.model.n_contact_rows
+        rows = np.zeros(n_c, dtype=bool) if active is None else np.asarray(active, dtype=bool)
+        if rows.shape != (n_c,):
+            raise ValueError(f"active rows of shape {rows.shape}, expected ({n_c},)")
+        size = self.model.n_dofs + int(rows.sum())
+        if self.solver.factored_matrix.shape != (size, size):
+            raise ValueError("the factored matrix does not have the size of the reuse key")
+        s = float(key[2]) if len(key) == 3 else 1.0
+        self._reuse_key = (float(key[0]), float(key[1]), s)
+        self._reuse_active = rows.copy()
 
     # -- contact helpers --------------------------------------------------------------------
     def _contact_slices(self) -> list[slice]:
@@ -202,6 +262,27 @@ class Stepper:
             tol[sl] = c.constraint.tolerance(q, self.contact_tolerance)
             ev[sl] = c.constraint.evaluable(q)
         return phi, tol, ev
+
+    def _set_update(
+        self, q1: FloatArray, lam_c: FloatArray, active: BoolArray
+    ) -> tuple[BoolArray, BoolArray]:
+        """Rows to add and rows to drop at the iterate q1 with multipliers lam_c.
+
+        Added: inactive, evaluable and penetrating (Phi_A < -tol_A); dropped: in tension
+        (lambda_A < 0 beyond rounding) or no longer evaluable.
+        """
+        phi1, tol1, ev1 = self._contact_eval(q1)
+        lam_tol = 1e-10 * max(float(np.abs(lam_c).max(initial=0.0)), 1e-300)
+        add = ~active & ev1 & (phi1 < -tol1)
+        drop = active & ((lam_c < -lam_tol) | ~ev1)
+        return add, drop
+
+    def _set_changes(self, q1: FloatArray, lam_c: FloatArray, active: BoolArray) -> bool:
+        """Whether the active set changes at an iterate (pairs redefined, rows added/dropped)."""
+        if not all(blk.constraint.covers(q1) for blk in self.model.contacts):
+            return True
+        add, drop = self._set_update(q1, lam_c, active)
+        return bool(add.any() or drop.any())
 
     def contact_gaps(self, q: FloatArray) -> FloatArray:
         """Physical gaps of all contact rows (NaN where not evaluable)."""
@@ -270,6 +351,35 @@ class Stepper:
         phi = np.concatenate(phis) if phis else np.zeros(0)
         tol = np.concatenate(tols) if tols else np.zeros(0)
         return f_b, f_k, phi, tol, blocks, Ts
+
+    def _border(
+        self, q_n: FloatArray, q1: FloatArray, active: BoolArray, w: float, scale: float
+    ) -> BorderedSystem:
+        """The bordered system for the active rows ``active`` with the held factorisation.
+
+        The added rows get their force columns -w s F_E^T and rows s G_E at q1 (the held rows
+        keep the values of the held matrix). Raises :class:`SolverError` when the changed rows
+        make the bordered system singular.
+        """
+        mode = self.scheme.force_mode
+        added = active & ~self._reuse_active
+        F_parts: list[sp.csr_matrix] = []
+        G_parts: list[sp.csr_matrix] = []
+        for sl, blk in zip(self._contact_slices(), self.model.contacts, strict=True):
+            add = added[sl]
+            if not add.any():
+                continue
+            c = blk.constraint
+            sel = np.flatnonzero(add)
+            F_parts.append(sp.csr_matrix(c.force_rows(q_n, q1, mode, rows=add).tocoo())[sel])
+            G_parts.append(sp.csr_matrix(c.jacobian_rows(q1, rows=add).tocoo())[sel])
+        n = self.model.n_dofs
+        F_E = sp.vstack(F_parts, format="csr") if F_parts else sp.csr_matrix((0, n))
+        G_E = sp.vstack(G_parts, format="csr") if G_parts else sp.csr_matrix((0, n))
+        return BorderedSystem(
+            self.solver.solve, n, np.flatnonzero(self._reuse_active), np.flatnonzero(active),
+            (-w * scale) * F_E.T, scale * G_E,
+        )  # fmt: skip
 
     def _combination(self, co: StepCoefficients) -> MatrixCombination:
         """Assembly request for ``w K + c_M M`` into the buffer the solver does not hold."""
@@ -363,7 +473,7 @@ class Stepper:
 
     def _newton(
         self, state: State, co: StepCoefficients, dt: float, d: FloatArray, lam: FloatArray,
-        lam_c: FloatArray, active: BoolArray,
+        lam_c: FloatArray, active: BoolArray, set_check: _SetCheck | None = None,
     ) -> _Solution:  # fmt: skip
         """Newton with a fixed active set.
 
@@ -372,19 +482,24 @@ class Stepper:
         step the plain iteration solves; the iterations of both attempts are counted.
         """
         try:
-            return self._newton_attempt(state, co, dt, d, lam, lam_c, active, True)
+            return self._newton_attempt(state, co, dt, d, lam, lam_c, active, True, set_check)
         except StepFailedError as exc:
             if not exc.after_reuse:
                 raise
             spent = exc.iterations
-        sol = self._newton_attempt(state, co, dt, d, lam, lam_c, active, False)
+        sol = self._newton_attempt(state, co, dt, d, lam, lam_c, active, False, set_check)
         return dataclasses.replace(sol, iterations=sol.iterations + spent)
 
     def _newton_attempt(
         self, state: State, co: StepCoefficients, dt: float, d: FloatArray, lam: FloatArray,
         lam_c: FloatArray, active: BoolArray, allow_reuse: bool,
+        set_check: _SetCheck | None = None,
     ) -> _Solution:  # fmt: skip
-        """One Newton iteration to convergence (see :meth:`_newton`)."""
+        """One Newton iteration to convergence (see :meth:`_newton`).
+
+        With ``set_check``, the iteration may stop early (``settled`` False) where the active
+        set changes (:data:`ACTIVE_SET_CHECK`).
+        """
         sch = self.scheme
         t1 = state.t + dt
         n = self.model.n_dofs
@@ -398,24 +513,25 @@ class Stepper:
         R_prev = np.inf
         R_prev_stalled_ok = False
         it = 0
-        # A step without enforced rows may solve with the factorisation of an earlier iterate
-        # (this step's or an earlier one's, same c_M and w) while R falls fast enough; it then
-        # converges linearly and iterates on to the rounding level (tightened tolerances).
+        # A step without bilateral rows may solve with the factorisation of an earlier iterate
+        # (this step's or an earlier one's: same c_M and w, same active contact rows) while
+        # the residual falls fast enough; it then converges linearly and iterates on to the
+        # rounding level (tightened tolerances).
         key = (co.c_mass, co.w_new)
-        can_reuse = (
-            allow_reuse
-            and opts.reuse_factorisation
-            and sch.is_dynamic
-            and m_b == 0
-            and not active.any()
-        )
+        can_reuse = allow_reuse and opts.reuse_factorisation and sch.is_dynamic and m_b == 0
         # fixed steps land on the nominal times, so dt (and c_M) differ at rounding level
         old = self._reuse_key
-        use_old = (
+        held_ok = (
             can_reuse
             and old is not None
-            and all(abs(a - b) <= 1e-8 * max(abs(a), abs(b)) for a, b in zip(old, key, strict=True))
+            and all(_close(a, b) for a, b in zip(old[:2], key, strict=True))
         )
+        # rows added to or dropped from the held set are solved for with a bordered system
+        changed = int(np.count_nonzero(self._reuse_active != active)) if held_ok else 0
+        use_old = held_ok and changed <= MAX_BORDER
+        border: BorderedSystem | None = None  # built at the first solve that needs it
+        held_scale = old[2] if use_old and old is not None else 1.0  # s of the held matrix
+        merit_prev = np.inf  # ||(R, s Phi)|| of the last iterate: what a reused solve reduces
         reused = False  # some increment of this attempt came from a reused factorisation
         started_old = use_old  # the first solve uses the factorisation of an earlier step
         slow_start = False  # ... and it contracted too slowly
@@ -457,8 +573,14 @@ class Stepper:
                     co.c_mass * res.mass_scale + f_ref + co.w_new * self._k_scale * res.u_max
                 )
                 tight = REUSE_TIGHTENING if reused else 1.0
+                inc_tol_plain = opts.increment_tolerance * self._L
                 res_ok = R_norm <= max(tight * opts.residual_tolerance * f_ref, noise)
-                phi_ok = bool(np.all(np.abs(phi) <= phi_tol)) if m else True
+                if m and reused:  # tightened too, not below the rounding level of the gaps
+                    floor = 1e3 * _EPS * float(np.abs(q1).max()) / inc_tol_plain
+                    phi_ok = bool(np.all(np.abs(phi) <= max(tight, floor) * phi_tol))
+                else:
+                    phi_ok = bool(np.all(np.abs(phi) <= phi_tol)) if m else True
+                merit = math.hypot(R_norm, held_scale * phi_norm) if m else R_norm
                 # the predictor itself counts as converged when R is at rounding level there
                 inc_tol = opts.increment_tolerance * self._L
                 if reused:  # down to the rounding level of the positions, not below it
@@ -476,14 +598,32 @@ class Stepper:
                 )
                 if (res_ok or stalled) and phi_ok and inc_ok:
                     break
-                if use_old and it > 0 and R_norm > REUSE_CONTRACTION * R_prev:
+                if (
+                    set_check is not None
+                    and it > 0
+                    and R_norm <= ACTIVE_SET_CHECK * f_ref
+                    and (not m or bool(np.all(np.abs(phi) * ACTIVE_SET_CHECK <= phi_tol)))
+                ):
+                    check, set_check = set_check, None  # once per solve
+                    if check(q1, lam_c):
+                        work = float((f_ext + f_b) @ d)
+                        return _Solution(
+                            d, lam, lam_c, it, R_norm, f_ref, phi_norm, work, settled=False
+                        )
+                if use_old and it > 0 and merit > REUSE_CONTRACTION * merit_prev:
                     use_old = False  # too slow: factorise afresh at this iterate
                     slow_start = slow_start or (started_old and it == 1)
+                if use_old and border is None and not np.array_equal(self._reuse_active, active):
+                    try:
+                        border = self._border(state.q, q1, active, co.w_new, held_scale)
+                    except SolverError:  # the changed rows do not fit the held matrix
+                        use_old = False
                 if not want_tangent and not use_old:
                     want_tangent = True
                     continue
                 R_prev_stalled_ok = dq_norm <= opts.increment_tolerance * self._L
                 R_prev = R_norm
+                merit_prev = merit
                 if it >= opts.max_iterations:
                     raise StepFailedError(
                         f"Newton did not converge in {it} iterations "
@@ -491,21 +631,25 @@ class Stepper:
                     )
                 try:
                     if use_old:  # the factorisation of an earlier iterate
-                        scale = 1.0  # no multiplier rows
+                        scale = held_scale
                         reused = True
-                        dx = self.solver.solve(-R)
+                        rhs = -np.concatenate([R, scale * phi]) if m else -R
+                        dx = self.solver.solve(rhs) if border is None else border.solve(rhs)
                     else:
                         assert K is not None
                         if combine is not None:  # no rows: K is w K + c_M M already
                             A, scale = K, 1.0
                         else:
                             A, scale = self._newton_matrix(K, co, blocks, Ts, m)
-                        rhs = -np.concatenate([R, scale * phi]) if m else -R
                         self._reuse_key = None
                         self.solver.factor(A, copy=False)  # A is not changed later
-                        self._reuse_key = key if can_reuse else None
+                        if can_reuse:
+                            self._reuse_key = (key[0], key[1], scale)
+                            self._reuse_active = active.copy()
+                        held_scale = scale
+                        border = None
                         use_old = can_reuse  # the next iterates solve with this factorisation
-                        dx = self.solver.solve(rhs)
+                        dx = self.solver.solve(-np.concatenate([R, scale * phi]) if m else -R)
                 except SolverError as exc:
                     raise StepFailedError(str(exc)) from exc
                 if not np.all(np.isfinite(dx)):
@@ -637,13 +781,15 @@ class Stepper:
         sol = None
         as_it = 0
         newton_total = 0
+        early = n_c > 0  # solves may stop early where the active set changes
         while True:
             as_it += 1
             if as_it > self.max_active_set_iterations:
                 raise StepFailedError(
                     f"active set did not settle in {self.max_active_set_iterations} solves"
                 )
-            sol = self._newton(state, co, dt, d, lam, lam_c, active)
+            check = (lambda q, lc, a=active: self._set_changes(q, lc, a)) if early else None
+            sol = self._newton(state, co, dt, d, lam, lam_c, active, check)
             newton_total += sol.iterations
             d, lam, lam_c = sol.d, sol.lam, sol.lam_c
             if not n_c:
@@ -653,12 +799,12 @@ class Stepper:
             if redefined:  # the contact moved out of the step's pair definition: widen it
                 for blk in self.model.contacts:
                     blk.constraint.begin_step(state.q, q1)
-            phi1, tol1, ev1 = self._contact_eval(q1)
-            lam_tol = 1e-10 * max(float(np.abs(lam_c).max(initial=0.0)), 1e-300)
-            add = ~active & ev1 & (phi1 < -tol1)
-            drop = active & ((lam_c < -lam_tol) | ~ev1)
+            add, drop = self._set_update(q1, lam_c, active)
             if not (redefined or add.any() or drop.any()):
-                break
+                if sol.settled:
+                    break
+                early = False  # (not expected: the early check saw a change) converge the set
+                continue
             active = (active | add) & ~drop
             lam_c = np.where(active, lam_c, 0.0)
         if not n_c:

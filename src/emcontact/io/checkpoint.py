@@ -27,7 +27,7 @@ import numpy as np
 import scipy.sparse as sp
 import tomli_w
 
-from emcontact._typing import FloatArray
+from emcontact._typing import BoolArray, FloatArray
 from emcontact.errors import CheckpointError
 from emcontact.integrators.base import State
 from emcontact.integrators.step_control import StepControl
@@ -88,8 +88,12 @@ class Checkpoint:
             matching and scaling depend on its values; the resumed solver analyses it again).
         model_sha256: Fingerprint of the model (reference mesh, cells, mass): a resume whose
             rebuilt model differs (a mesh file changed) is refused.
-        reuse_factorisation: (c_M, w) of the Newton matrix whose factorisation the next step
-            may start from (None: it starts with a new one).
+        reuse_factorisation: (c_M, w, s) of the Newton matrix whose factorisation the next
+            step may start from, s the scale of its contact rows, which are the state's active
+            ones (None: it starts with a new one). Files written before s was kept hold
+            (c_M, w) of matrices without rows (s = 1).
+        reuse_rows: The contact rows of that matrix (None: none, as in files written before
+            they were kept). *Shape:* ``(n_contact_rows,)``.
         solver_factor: Values of the matrix of that factorisation, on the pattern of
             ``solver_analysis`` (the resumed solver factorises it again).
         scenario_text: The run's ``scenario.toml`` (read back from the checkpoint; empty when
@@ -106,8 +110,9 @@ class Checkpoint:
     solver_analysis: sp.csr_matrix | None = None
     model_sha256: str = ""
     scenario_text: str = ""
-    reuse_factorisation: tuple[float, float] | None = None
+    reuse_factorisation: tuple[float, ...] | None = None
     solver_factor: FloatArray | None = None
+    reuse_rows: BoolArray | None = None
 
 
 def file_sha256(path: Path) -> str:
@@ -165,6 +170,8 @@ def write_checkpoint(run_dir: Path, ck: Checkpoint) -> Path:
             if ck.solver_factor.shape != A.data.shape:
                 raise ValueError("the factored matrix must have the pattern of the analysis")
             arrays["solver.factor_data"] = ck.solver_factor
+            if ck.reuse_rows is not None:
+                arrays["solver.reuse_rows"] = np.asarray(ck.reuse_rows, dtype=bool)
     if ck.output is not None and ck.output.frames:
         arrays["frames.t"] = np.array([t for t, _ in ck.output.frames])
         arrays["frames.x"] = np.stack([x for _, x in ck.output.frames])
@@ -269,7 +276,7 @@ def _check_meta(meta: dict[str, Any], path: Path) -> None:
         key = meta["reuse_factorisation"]
         ok = (
             isinstance(key, list)
-            and len(key) == 2
+            and len(key) in (2, 3)
             and all(isinstance(x, int | float) and not isinstance(x, bool) for x in key)
             and all(np.isfinite(x) for x in key)
         )
@@ -348,14 +355,18 @@ def read_checkpoint(run_dir: Path) -> Checkpoint:
             )
         reuse = None
         factor = None
+        reuse_rows = None
         if "reuse_factorisation" in meta:
             if analysis is None or "solver.factor_data" not in arrays:
                 raise ValueError("reuse_factorisation without the solver's matrices")
             factor = np.asarray(arrays["solver.factor_data"], dtype=np.float64)
             if factor.shape != analysis.data.shape or not np.all(np.isfinite(factor)):
                 raise ValueError("solver.factor_data does not fit the analysed pattern")
-            k0, k1 = meta["reuse_factorisation"]
-            reuse = (float(k0), float(k1))
+            reuse = tuple(float(k) for k in meta["reuse_factorisation"])
+            if "solver.reuse_rows" in arrays:
+                reuse_rows = np.asarray(arrays["solver.reuse_rows"], dtype=bool)
+                if reuse_rows.ndim != 1:
+                    raise ValueError("solver.reuse_rows must be one-dimensional")
         return Checkpoint(
             state,
             position,
@@ -369,6 +380,7 @@ def read_checkpoint(run_dir: Path) -> Checkpoint:
             str(meta.get("scenario", "")),
             reuse,
             factor,
+            reuse_rows,
         )
     except (KeyError, TypeError, ValueError) as exc:
         raise CheckpointError(f"{toml_path}: damaged checkpoint ({exc!r})") from None

@@ -1,0 +1,166 @@
+r"""A saddle-point system with other constraint rows than a held factorisation, solved with it.
+
+The solver holds the factors of
+
+.. math:: K_H = \begin{bmatrix} A & B_H \\ C_H & 0 \end{bmatrix}
+
+(``n`` unknowns, then one multiplier per row of the set ``H``). Wanted is the system with the
+rows ``N = (H \setminus R) \cup E``: the rows ``R`` of ``H`` dropped and the rows ``E`` added,
+
+.. math:: \begin{bmatrix} A & B_N \\ C_N & 0 \end{bmatrix}
+          \begin{bmatrix} x \\ \mu_N \end{bmatrix} = \begin{bmatrix} r \\ c_N \end{bmatrix}.
+
+Each added row brings its force column :math:`B_E` and its row :math:`C_E`; each dropped row
+keeps its place in :math:`K_H`, where a slack frees its equation and one more row fixes its
+multiplier to zero. The wanted system is then the bordered system
+
+.. math:: \begin{bmatrix} K_H & U \\ V & 0 \end{bmatrix}
+          \begin{bmatrix} y \\ z \end{bmatrix} = \begin{bmatrix} b \\ c \end{bmatrix},
+   \quad U = \begin{bmatrix} B_E & 0 \\ 0 & -I_R \end{bmatrix},
+   \quad V = \begin{bmatrix} C_E & 0 \\ 0 & I_R^T \end{bmatrix},
+
+(:math:`I_R`: the columns of the identity at the dropped rows; ``z`` holds the multipliers of
+``E`` and the slacks of ``R``), solved with the held factors and the dense Schur complement
+:math:`S = V K_H^{-1} U` of size ``k = |E| + |R|``:
+
+.. math:: y_0 = K_H^{-1} b,\quad z = S^{-1}(V y_0 - c),\quad y = y_0 - (K_H^{-1} U)\, z.
+
+:math:`K_H^{-1} U` costs ``k`` solves, once per pair of sets; each system after that costs one
+solve and :math:`O((n + h) k)`. The result is the exact solution of the wanted system with the
+held values of ``A``, ``B_H`` and ``C_H`` (the Newton matrix of an earlier iterate).
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import numpy as np
+import scipy.linalg as sla
+import scipy.sparse as sp
+
+from emcontact._typing import FloatArray, IntArray
+from emcontact.errors import SolverError
+
+SCHUR_SINGULAR_BELOW = 1e-10
+"""The Schur complement counts as singular when the smallest singular value of its scaled form
+(entry ij divided by the norms of row i of V and column j of K_H^{-1} U, so that every entry is
+a cosine and at most 1) is below this: the added rows are then (nearly) dependent on the held
+ones, and the caller factorises afresh. A plain condition number would not see this: the
+complement of one dependent row is a 1 x 1 matrix of rounding size."""
+
+
+class BorderedSystem:
+    r"""The wanted system of the module docstring, solved with a held factorisation.
+
+    Args:
+        solve: Solves with the held factors, ``(n + h,)`` or ``(n + h, k)`` right-hand sides.
+        n: Number of unknowns before the multipliers.
+        held: Row ids of the held set ``H``, increasing. *Shape:* ``(h,)``.
+        rows: Row ids of the wanted set ``N``, increasing. *Shape:* ``(m,)``.
+        added_columns: :math:`B_E`, the force columns of the rows ``N \ H`` in increasing id.
+            *Shape:* ``(n, e)``.
+        added_rows: :math:`C_E`, the rows of those rows. *Shape:* ``(e, n)``.
+
+    Raises:
+        SolverError: The Schur complement is singular or ill conditioned
+            (:data:`SCHUR_SINGULAR_BELOW`), or not finite.
+        ValueError: Inconsistent sizes, or row ids that are not increasing.
+    """
+
+    def __init__(
+        self,
+        solve: Callable[[FloatArray], FloatArray],
+        n: int,
+        held: IntArray,
+        rows: IntArray,
+        added_columns: sp.spmatrix,
+        added_rows: sp.spmatrix,
+    ) -> None:
+        """Solve for :math:`K_H^{-1} U` and factorise the Schur complement."""
+        held = np.asarray(held, dtype=np.int64)
+        rows = np.asarray(rows, dtype=np.int64)
+        for name, ids in (("held", held), ("rows", rows)):
+            if ids.ndim != 1 or np.any(np.diff(ids) <= 0):
+                raise ValueError(f"{name} must be increasing row ids")
+        in_rows = np.isin(held, rows)
+        added = rows[~np.isin(rows, held)]
+        e = added.size
+        if added_columns.shape != (n, e) or added_rows.shape != (e, n):
+            raise ValueError(
+                f"added columns {added_columns.shape} and rows {added_rows.shape} do not fit "
+                f"n = {n} and {e} added rows"
+            )
+        h = held.size
+        dropped_pos = np.flatnonzero(~in_rows)  # positions in H of the dropped rows
+        self._n, self._h, self._e = n, h, e
+        self._m = rows.size
+        # where each part of the wanted multipliers sits: kept rows in H, added rows in z
+        pos_in_rows = np.searchsorted(rows, held[in_rows])
+        self._kept_held = np.flatnonzero(in_rows)  # positions in H
+        self._kept_rows = pos_in_rows  # the same rows' positions in N
+        self._added_rows_pos = np.searchsorted(rows, added)
+        self._dropped = n + dropped_pos  # their multiplier positions in y
+        self._C_E = sp.csr_matrix(added_rows)
+        k = e + dropped_pos.size
+        U = np.zeros((n + h, k))
+        if e:
+            U[:n, :e] = sp.csc_matrix(added_columns).toarray()
+        U[self._dropped, e + np.arange(dropped_pos.size)] = -1.0
+        W = np.asarray(solve(U)) if k else np.zeros((n + h, 0))
+        if W.shape != (n + h, k):
+            raise ValueError(f"solve returned shape {W.shape}, expected {(n + h, k)}")
+        self._W = W
+        S = self._apply_V(W)
+        if not np.all(np.isfinite(S)):
+            raise SolverError("the bordered system's Schur complement is not finite")
+        if k:
+            v_norm = np.concatenate(
+                [np.sqrt(np.asarray(self._C_E.multiply(self._C_E).sum(axis=1)).ravel()),
+                 np.ones(dropped_pos.size)]
+            )  # fmt: skip
+            w_norm = np.linalg.norm(W, axis=0)
+            scaled = S / np.outer(np.maximum(v_norm, 1e-300), np.maximum(w_norm, 1e-300))
+            if np.linalg.svd(scaled, compute_uv=False)[-1] < SCHUR_SINGULAR_BELOW:
+                raise SolverError("the changed constraint rows make the bordered system singular")
+        self._lu = sla.lu_factor(S, check_finite=False) if k else None
+        self._solve = solve
+
+    @property
+    def size(self) -> int:
+        """Unknowns of the wanted system, n + |N|."""
+        return self._n + self._m
+
+    @property
+    def border(self) -> int:
+        """Size of the Schur complement, k = |E| + |R|."""
+        return int(self._W.shape[1])
+
+    def _apply_V(self, Y: FloatArray) -> FloatArray:
+        """V Y for one vector ``(n + h,)`` or the columns of ``(n + h, k)``."""
+        top = self._C_E @ Y[: self._n]
+        return np.concatenate([np.asarray(top), Y[self._dropped]], axis=0)
+
+    def solve(self, rhs: FloatArray) -> FloatArray:
+        """Solution of the wanted system. *Shapes:* rhs and result ``(n + |N|,)``."""
+        rhs = np.asarray(rhs, dtype=np.float64)
+        if rhs.shape != (self.size,):
+            raise ValueError(f"right-hand side of shape {rhs.shape}, expected ({self.size},)")
+        n = self._n
+        c_rows = rhs[n:]
+        b = np.zeros(n + self._h)
+        b[:n] = rhs[:n]
+        b[n + self._kept_held] = c_rows[self._kept_rows]
+        y = np.asarray(self._solve(b))
+        out = np.empty(self.size)
+        if self._lu is not None:
+            c = np.zeros(self.border)
+            c[: self._e] = c_rows[self._added_rows_pos]
+            z = sla.lu_solve(self._lu, self._apply_V(y) - c, check_finite=False)
+            y = y - self._W @ z
+            out[n + self._added_rows_pos] = z[: self._e]
+        out[:n] = y[:n]
+        out[n + self._kept_rows] = y[n + self._kept_held]
+        return out
+
+
+__all__ = ["SCHUR_SINGULAR_BELOW", "BorderedSystem"]

@@ -1,0 +1,81 @@
+"""The bordered solve against a direct solve of the wanted saddle-point system."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+import scipy.sparse as sp
+
+from emcontact.errors import SolverError
+from emcontact.solvers.bordered import BorderedSystem
+
+
+def _kkt(A: np.ndarray, B: np.ndarray, C: np.ndarray, ids: np.ndarray) -> np.ndarray:
+    """[A B_ids; C_ids 0] for the rows ``ids`` (columns of B, rows of C)."""
+    m = ids.size
+    return np.block([[A, B[:, ids]], [C[ids], np.zeros((m, m))]])
+
+
+def _problem(seed: int, n: int = 30, rows: int = 8) -> tuple[np.ndarray, ...]:
+    rng = np.random.default_rng(seed)
+    A = rng.standard_normal((n, n))
+    A = A @ A.T + n * np.eye(n)  # mass-dominated, as the Newton matrices
+    A[0, 1] += 0.3  # not symmetric
+    C = rng.standard_normal((rows, n))
+    B = -1.7 * C.T + 0.01 * rng.standard_normal((n, rows))  # force columns near -C^T
+    return A, B, C
+
+
+@pytest.mark.parametrize(
+    ("held", "wanted"),
+    [
+        ([1, 3, 4], [1, 3, 4]),  # same set: one plain solve
+        ([1, 3, 4], [0, 1, 3, 4, 6]),  # rows added
+        ([1, 3, 4, 7], [3, 7]),  # rows dropped
+        ([1, 3, 4, 7], [0, 3, 5, 7]),  # both
+        ([2, 5], []),  # all dropped
+        ([], [2, 6]),  # none held
+    ],
+)
+def test_bordered_solution_is_the_wanted_systems(held: list[int], wanted: list[int]) -> None:
+    A, B, C = _problem(len(held) * 10 + len(wanted))
+    n = A.shape[0]
+    H, N = np.array(held, dtype=np.int64), np.array(wanted, dtype=np.int64)
+    K_held = _kkt(A, B, C, H)
+    K_want = _kkt(A, B, C, N)
+    E = N[~np.isin(N, H)]
+    system = BorderedSystem(
+        lambda b: np.linalg.solve(K_held, b), n, H, N,
+        sp.csr_matrix(B[:, E]), sp.csr_matrix(C[E]),
+    )  # fmt: skip
+    assert system.border == E.size + int((~np.isin(H, N)).sum())
+    rhs = np.random.default_rng(5).standard_normal(n + N.size)
+    x = system.solve(rhs)
+    x_ref = np.linalg.solve(K_want, rhs)
+    err = np.linalg.norm(x - x_ref) / np.linalg.norm(x_ref)
+    print(f"held {held} -> {wanted}: relative error {err:.1e} (tolerance 1e-12)")
+    assert err <= 1e-12
+
+
+def test_dependent_added_row_is_reported() -> None:
+    A, B, C = _problem(3)
+    n = A.shape[0]
+    C[5] = 2.0 * C[1]  # the added row 5 repeats the held row 1
+    B[:, 5] = 2.0 * B[:, 1]
+    H, N = np.array([1, 2]), np.array([1, 2, 5])
+    K_held = _kkt(A, B, C, H)
+    with pytest.raises(SolverError, match="singular"):
+        BorderedSystem(
+            lambda b: np.linalg.solve(K_held, b), n, H, N,
+            sp.csr_matrix(B[:, [5]]), sp.csr_matrix(C[[5]]),
+        )  # fmt: skip
+
+
+def test_bad_sizes_are_refused() -> None:
+    n = 30
+    with pytest.raises(ValueError, match="increasing"):
+        BorderedSystem(lambda b: b, n, np.array([3, 1]), np.array([1]), sp.csr_matrix((n, 0)),
+                       sp.csr_matrix((0, n)))  # fmt: skip
+    with pytest.raises(ValueError, match="do not fit"):
+        BorderedSystem(lambda b: b, n, np.array([1]), np.array([1, 2]), sp.csr_matrix((n, 0)),
+                       sp.csr_matrix((0, n)))  # fmt: skip
