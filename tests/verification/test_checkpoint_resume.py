@@ -408,3 +408,37 @@ def test_resume_reuses_the_same_factorisation_bit_for_bit(tmp_path: Path) -> Non
     assert ck2.reuse_factorisation is None and ck2.solver_factor is None
     assert resume(b2).completed
     assert (a2 / "history.csv").read_bytes() == (b2 / "history.csv").read_bytes()
+
+
+def test_tori_resumed_in_contact_repeat_the_run_bit_for_bit(tmp_path: Path) -> None:
+    """3D mortar contact (coarse tori): the checkpoint carries the held factorisation with its
+    contact rows and multiplier scale, and the kept second derivatives of the pairs; a run
+    resumed in the contact phase repeats the uninterrupted one bit for bit."""
+    overrides = [
+        "body[0].mesh.cells_major=26", "body[0].mesh.cells_minor=10",
+        "body[1].mesh.cells_major=26", "body[1].mesh.cells_minor=10",
+        "simulation.end_time=1.5", "simulation.output_every=0",
+    ]  # fmt: skip
+    scenario = load_scenario("tori", overrides=overrides)
+    a, b = tmp_path / "a", tmp_path / "b"
+    taken: list[int] = []
+
+    def copy_mid_run(p: Progress) -> None:
+        if p.step == 129 and not taken:  # checkpoint of step 128 (in contact) on disk
+            shutil.copytree(a, b)
+            taken.append(p.step)
+
+    res_a = simulate(scenario, a, copy_mid_run, checkpoint_every=4)
+    assert res_a.completed and taken
+    ck = read_checkpoint(b)
+    assert ck.state.step == 128
+    assert ck.state.contact_active is not None and ck.state.contact_active.any()
+    assert ck.reuse_factorisation is not None and len(ck.reuse_factorisation) == 3
+    assert ck.reuse_rows is not None and ck.reuse_rows.any()  # a matrix with contact rows
+    assert ck.contact_memory[0]["hessian_keys"].size > 0
+    res_b = resume(b)
+    assert res_b.completed, res_b.message
+    assert (res_a.history["active_contacts"][129:] > 0).sum() >= 5  # contact goes on after it
+    assert _rows(a / "history.csv") == _rows(b / "history.csv")
+    for name in res_a.history:
+        assert np.array_equal(res_a.history[name], res_b.history[name], equal_nan=True)

@@ -21,6 +21,7 @@ import numpy as np
 import pytest
 
 from emcontact.api import simulate
+from emcontact.integrators import stepper as stepper_module
 from emcontact.mesh import generate
 from emcontact.mesh.io import write_mesh
 from emcontact.mesh.mesh import CellType, Mesh
@@ -28,6 +29,7 @@ from emcontact.model import Model
 from emcontact.scenario.build import build
 from emcontact.scenario.load import load_scenario, scenario_from_dict
 from emcontact.simulation import Results, run
+from emcontact.solvers import linear
 
 E_PATCH = 100.0
 HALF = 0.5
@@ -171,6 +173,14 @@ COARSE_TORI = [
 ]  # fmt: skip
 
 
+COARSE_TORI_26 = [
+    "body[0].mesh.cells_major=26", "body[0].mesh.cells_minor=10",
+    "body[1].mesh.cells_major=26", "body[1].mesh.cells_minor=10",
+    "simulation.end_time=1.5", "simulation.output_every=0",
+]  # fmt: skip
+"""The coarse variant of the scenario's own notes: contact from step 120, up to 2 rows."""
+
+
 def test_coarse_tori_impact_conserves_momenta_and_energy() -> None:
     res = simulate(load_scenario("tori", overrides=COARSE_TORI))
     assert res.completed, res.message
@@ -189,6 +199,55 @@ def test_coarse_tori_impact_conserves_momenta_and_energy() -> None:
     assert dE <= 1e-8
     assert dL <= 1e-10 and dJ <= 1e-10
     assert min_gap >= -1e-8 * 24.0
+
+
+def test_contact_steps_on_a_held_factorisation_match_fresh_factorisations(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """Contact steps that solve with the factorisation of an earlier iterate or step (through a
+    bordered system where their active rows differ from its rows) converge to the steps that
+    factorise in every iteration, to the Newton tolerance, with fewer factorisations."""
+    counts: list[int] = []
+    factor = linear._DirectSolverBase.factor
+
+    def counted(self: Any, A: Any, **kwargs: Any) -> None:
+        counts[-1] += A.shape[0] > self_size[0]  # matrices with contact rows
+        factor(self, A, **kwargs)
+
+    monkeypatch.setattr(linear._DirectSolverBase, "factor", counted)
+    borders: list[int] = []
+
+    class CountedBorder(stepper_module.BorderedSystem):
+        def __init__(self, *args: Any) -> None:
+            super().__init__(*args)
+            borders.append(self.border)
+
+    monkeypatch.setattr(stepper_module, "BorderedSystem", CountedBorder)
+    runs = {}
+    for reuse in (True, False):
+        counts.append(0)
+        overrides = [*COARSE_TORI_26, f"solver.reuse_factorisation={str(reuse).lower()}"]
+        problem = build(load_scenario("tori", overrides=overrides))
+        self_size = [problem.model.n_dofs]
+        runs[reuse] = run(problem.model, problem.scheme, problem.settings)
+        assert runs[reuse].completed, runs[reuse].message
+    held, fresh = runs[True], runs[False]
+    act = held.history["active_contacts"]
+    assert np.array_equal(act, fresh.history["active_contacts"])
+    assert (act > 0).sum() >= 10 and act.max() >= 2  # the rows change from step to step
+    q_h, q_f = held.final_state.q, fresh.final_state.q
+    dq = float(np.abs(q_h - q_f).max() / np.abs(q_f).max())
+    dE, dL, dJ = _errors(held.history)
+    print(
+        f"\nheld vs fresh factorisations: {counts[0]} vs {counts[1]} factorisations with contact "
+        f"rows, {len(borders)} bordered systems (border sizes {sorted(set(borders))}), "
+        f"positions differ by {dq:.1e} relative (tol 1e-8); held: energy {dE:.1e} "
+        f"(tol 1e-8), L {dL:.1e}, J {dJ:.1e} (tol 1e-10)"
+    )
+    assert counts[0] < 0.5 * counts[1]
+    assert borders  # some solves had other rows than the held matrix
+    assert dq <= 1e-8
+    assert dE <= 1e-8 and dL <= 1e-10 and dJ <= 1e-10
 
 
 @pytest.mark.parametrize("method", ["mortar", "node_to_segment"])
