@@ -40,6 +40,7 @@ from emcontact.solvers.bordered import BorderedSystem
 from emcontact.solvers.linear import SparseDirectSolver
 from emcontact.solvers.newton import (
     REUSE_CONTRACTION,
+    REUSE_CONTRACTION_ROWS,
     REUSE_TIGHTENING,
     NewtonOptions,
     StepFailedError,
@@ -532,6 +533,7 @@ class Stepper:
         border: BorderedSystem | None = None  # built at the first solve that needs it
         held_scale = old[2] if use_old and old is not None else 1.0  # s of the held matrix
         merit_prev = np.inf  # ||(R, s Phi)|| of the last iterate: what a reused solve reduces
+        contraction = REUSE_CONTRACTION_ROWS if active.any() else REUSE_CONTRACTION
         reused = False  # some increment of this attempt came from a reused factorisation
         started_old = use_old  # the first solve uses the factorisation of an earlier step
         slow_start = False  # ... and it contracted too slowly
@@ -610,7 +612,7 @@ class Stepper:
                         return _Solution(
                             d, lam, lam_c, it, R_norm, f_ref, phi_norm, work, settled=False
                         )
-                if use_old and it > 0 and merit > REUSE_CONTRACTION * merit_prev:
+                if use_old and it > 0 and merit > contraction * merit_prev:
                     use_old = False  # too slow: factorise afresh at this iterate
                     slow_start = slow_start or (started_old and it == 1)
                 if use_old and border is None and not np.array_equal(self._reuse_active, active):

@@ -388,9 +388,10 @@ class SolverSpec:
         max_active_set_iterations: Contact active-set updates per step, 1..1000.
         contact_tolerance: Relative tolerance for gap admissibility in the KKT check of the
             contact constraints (relative to the model size), 0 < x < 1.
-        reuse_factorisation: Let later steps of a dynamic run without enforced constraint rows
-            start from the last factorisation of the Newton matrix (a fresh one is made
-            whenever the residual falls by less than a factor 10 per iteration); such steps
+        reuse_factorisation: Let later iterates and steps of a dynamic run without held or
+            prescribed rows start from the last factorisation of the Newton matrix (a fresh one
+            is made whenever the residual falls by less than a factor 10 per iteration, 0.3
+            with contact rows; changed contact rows go through a bordered system); such steps
             iterate to the rounding level. false: a new factorisation every iteration.
     """
 

@@ -32,12 +32,16 @@ class NewtonOptions:
         increment_tolerance: Relative position tolerance.
         max_iterations: Newton iterations before the step counts as failed.
         max_step_cuts: How many times a failed step is retried with half the step.
-        reuse_factorisation: Let a dynamic step without enforced constraint rows solve with
+        reuse_factorisation: Let a dynamic step without bilateral constraint rows solve with
             the last factorisation of the Newton matrix (made at an earlier iterate, possibly
-            of an earlier step) while the residual falls by at least :data:`REUSE_CONTRACTION`
-            per iteration, and factorise afresh otherwise. Such a step converges linearly, so
-            its tolerances are tightened by :data:`REUSE_TIGHTENING`: it ends at the rounding
-            level, as the quadratic iteration does, and the balances stay exact.
+            of an earlier step) while the residual (R and the scaled gaps of the active
+            contact rows) falls by at least :data:`REUSE_CONTRACTION` per iteration
+            (:data:`REUSE_CONTRACTION_ROWS` with contact rows), and factorise afresh otherwise.
+            Contact rows that differ from those of the held matrix are solved for with a
+            bordered system (:mod:`emcontact.solvers.bordered`). Such a step converges
+            linearly, so its tolerances (force, increment and gaps) are tightened by
+            :data:`REUSE_TIGHTENING`: it ends at the rounding level, as the quadratic iteration
+            does, and the balances stay exact.
     """
 
     residual_tolerance: float = 1e-10
@@ -49,6 +53,12 @@ class NewtonOptions:
 
 REUSE_CONTRACTION: float = 0.1
 """A reused factorisation is kept while each iteration reduces ||R|| at least this much."""
+
+REUSE_CONTRACTION_ROWS: float = 0.3
+"""The same bound for Newton matrices with contact rows. Their fresh factorisation costs far more
+than one iteration with a held one (a new analysis, since the rows and pairs change, and the
+pairs' second derivatives): measured on the ``tori`` contact window, about 0.9 s against 50 ms,
+so that a slower linear iteration still pays. With 0.1 the window took 35-38 s, with 0.3 31 s."""
 
 REUSE_TIGHTENING: float = 1e-5
 """Factor on both tolerances for a step that solved with a reused factorisation: the linear
@@ -106,6 +116,7 @@ class StepFailedError(Exception):
 
 __all__ = [
     "REUSE_CONTRACTION",
+    "REUSE_CONTRACTION_ROWS",
     "REUSE_TIGHTENING",
     "NewtonOptions",
     "StepFailedError",
