@@ -12,6 +12,8 @@ spent in
   complex step);
 * ``hessians``: pair second derivatives for the Newton matrix (``force_tangent`` /
   ``tangent_rows``);
+* ``border``: bordered systems for contact rows that differ from those of the held
+  factorisation (the added rows' gradients and the solves of the border);
 * ``other``: everything else of the run (stepper, Newton matrix, outputs off).
 
 It prints the totals over the contact steps (steps with at least one active row), the Newton
@@ -37,6 +39,7 @@ from machine import load_average, machine_lines
 
 from emcontact.assembly.system import InternalForceAssembler
 from emcontact.contact.mortar_contact_3d import MortarContact3D
+from emcontact.integrators.stepper import Stepper
 from emcontact.scenario.build import build
 from emcontact.scenario.load import load_scenario
 from emcontact.simulation import run
@@ -46,6 +49,9 @@ TOTALS: dict[str, float] = defaultdict(float)
 CALLS: dict[str, int] = defaultdict(int)
 _ACTIVE: list[str] = []
 ANALYSES: list[float] = []
+STEPS: list[tuple[float, bool]] = []  # wall time of each step, whether it ends in contact
+ROW_FACTORS: list[float] = []  # wall time of each factorisation with contact rows
+N_DOFS = [0]
 
 
 def timed(owner: Any, name: str, label: str) -> None:
@@ -82,6 +88,7 @@ def instrument() -> None:
         timed(MortarContact3D, name, "gradients")
     for name in ("force_tangent", "tangent_rows"):
         timed(MortarContact3D, name, "hessians")
+    timed(Stepper, "_border", "border")
     # analyses happen inside factor (when the pattern changed): counted, not subtracted
     analyse = linear._DirectSolverBase._analyse_prepared
 
@@ -92,6 +99,26 @@ def instrument() -> None:
         return dt
 
     linear._DirectSolverBase._analyse_prepared = counted  # type: ignore[method-assign]
+    step = Stepper.step
+
+    @functools.wraps(step)
+    def timed_step(self: Any, state: Any, dt: float) -> Any:
+        t0 = time.perf_counter()
+        out = step(self, state, dt)
+        STEPS.append((time.perf_counter() - t0, out[1].active_contacts > 0))
+        return out
+
+    Stepper.step = timed_step  # type: ignore[method-assign]
+    factor = linear._DirectSolverBase.factor
+
+    @functools.wraps(factor)
+    def sized(self: Any, A: Any, **kwargs: Any) -> None:
+        t0 = time.perf_counter()
+        factor(self, A, **kwargs)
+        if A.shape[0] > N_DOFS[0]:  # a Newton matrix with contact rows
+            ROW_FACTORS.append(time.perf_counter() - t0)
+
+    linear._DirectSolverBase.factor = sized  # type: ignore[method-assign]
 
 
 def main() -> None:
@@ -108,6 +135,7 @@ def main() -> None:
     # warm-up of the compiled kernels on a tiny window, then the measured run
     warm = build(load_scenario("tori", overrides=[*overrides[1:], "simulation.end_time=0.02"]))
     run(warm.model, warm.scheme, warm.settings)
+    N_DOFS[0] = problem.model.n_dofs
     instrument()
     load0 = load_average()
     t0 = time.perf_counter()
@@ -130,7 +158,7 @@ def main() -> None:
     print("\n| part | total s | calls | per Newton iteration (ms) | share |")
     print("| --- | ---: | ---: | ---: | ---: |")
     for label in ("assemble", "factor", "solve", "search", "segmentation", "gradients",
-                  "hessians", "other"):  # fmt: skip
+                  "hessians", "border", "other"):  # fmt: skip
         t = TOTALS[label]
         print(
             f"| {label} | {t:.2f} | {CALLS.get(label, 0)} | "
@@ -144,7 +172,16 @@ def main() -> None:
     drift = float(np.abs(h["total_energy"] / h["total_energy"][0] - 1.0).max())
     print(
         f"\nall but the factorisation / factorisation = {rest / max(TOTALS['factor'], 1e-12):.0%}"
-        f" (target <= 30 %); energy drift {drift:.2e}"
+        f" (whole run); energy drift {drift:.2e}"
+    )
+    t_contact = sum(t for t, c in STEPS if c)
+    per_it = t_contact / max(its, 1)
+    per_factor = float(np.mean(ROW_FACTORS)) if ROW_FACTORS else float("nan")
+    print(
+        f"contact steps: {t_contact:.1f} s, {1e3 * t_contact / max(int(contact.sum()), 1):.0f} ms "
+        f"per step; {len(ROW_FACTORS)} factorisations with contact rows (analysis included), "
+        f"{1e3 * per_factor:.0f} ms each; one Newton iteration {1e3 * per_it:.0f} ms = "
+        f"{per_it / per_factor:.2f} x one factorisation (target <= 1.3)"
     )
 
 

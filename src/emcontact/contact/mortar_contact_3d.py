@@ -45,11 +45,13 @@ from emcontact.solvers.newton import StepFailedError
 
 SLIVER = WeightedGapRows.SLIVER
 
-HESSIAN_REUSE_STEPS = 10
+HESSIAN_REUSE_STEPS = 30
 """The second derivatives of a pair (for the Newton matrices only) are computed again after
 this many steps; until then those of the step they were computed in are used. They cost about
 24 x 48 segmentations per pair (differences of complex-step gradients), and a persistent
-contact keeps most pairs from one step to the next."""
+contact keeps most pairs from one step to the next. Measured on 8 steps of the ``tori`` contact
+phase (t = 2.02, about 33 active rows): 5.3 s for them with 10 steps, 1.1 s with 30, the same
+113 Newton iterations."""
 
 
 def face_areas(x: FloatArray, faces: IntArray) -> FloatArray:
@@ -104,7 +106,8 @@ class MortarContact3D(WeightedGapRows):
 
     # -- step definition --------------------------------------------------------------------
     def _set_pairs(self, pairs: IntArray) -> None:
-        self._weights_cache: tuple[FloatArray, FloatArray] | None = None
+        # (q, per-pair weighted gaps, row weights) of the last two configurations evaluated
+        self._eval_cache: list[tuple[FloatArray, FloatArray, FloatArray]] = []
         self._pairs = pairs
         self._pair_keys = pairs[:, 0] * self._m.shape[0] + pairs[:, 1]
         nodes = np.concatenate([self._s[pairs[:, 0]], self._m[pairs[:, 1]]], axis=1)
@@ -197,7 +200,7 @@ class MortarContact3D(WeightedGapRows):
         """Weighted gaps Phi_A(q). *Shape:* ``(n_rows,)``."""
         if not self.has_pairs:
             return np.zeros(self.n_rows)
-        return rows_sum(self._pair_values(self._local(q)), self._pair_rows, self.n_rows)
+        return rows_sum(self._evaluated(q)[0], self._pair_rows, self.n_rows)
 
     def jacobian_rows(self, q: FloatArray, *, rows: BoolArray | None = None) -> Triplets:
         """G(q) = dPhi/dq. *Shape:* ``(n_rows, n_dofs)``.
@@ -220,9 +223,14 @@ class MortarContact3D(WeightedGapRows):
         if not self.has_pairs:
             return self._no_rows()
         sub = self._subset(rows)
+        ends = None
+        if mode is ForceMode.DISCRETE_GRADIENT:  # the end values of all pairs are kept
+            g_n, g_1 = self._evaluated(q_n)[0], self._evaluated(q_1)[0]
+            ends = (g_n, g_1) if sub is None else (g_n[sub], g_1[sub])
         g = force_rows(
             mode, self._local_of(q_n, sub), self._local_of(q_1, sub),
             lambda x: self._pair_values(x, sub), lambda x: self._pair_gradients(x, sub), 3,
+            ends,
         )  # fmt: skip
         return self._triplets(g, sub)
 
@@ -274,23 +282,33 @@ class MortarContact3D(WeightedGapRows):
         return self._tangent_triplets(k, loaded, rows)
 
     # -- UnilateralConstraint ---------------------------------------------------------------
+    def _evaluated(self, q: FloatArray) -> tuple[FloatArray, FloatArray]:
+        """Per-pair weighted gaps and the row weights D_A at q, from one segmentation pass.
+
+        *Shapes:* ``(n_pairs, 4)`` and ``(n_rows,)``. The results for the last two arrays
+        ``q`` are kept (q_n and the current iterate: a step evaluates both in every
+        iteration); a new pair set forgets them. Each pair is evaluated on its own, so a
+        subset of these values equals an evaluation of that subset bit for bit.
+        """
+        for q_kept, g, w in self._eval_cache:
+            if q_kept is q:
+                return g, w
+        try:
+            g, d, _ = mortar_pairs_3d(self._local(q))
+        except SegmentationError as exc:
+            raise self._guard(exc) from exc
+        w = rows_sum(d.sum(axis=2), self._pair_rows, self.n_rows)
+        self._eval_cache = [(q, g, w), *self._eval_cache[:1]]
+        return g, w
+
     def weights(self, q: FloatArray) -> FloatArray:
         """D_A = sum_B D_AB: the overlap-weighted area of each row. *Shape:* ``(n_rows,)``.
 
-        The last result is kept for the same array ``q``; a new pair set forgets it.
+        Kept for the last two arrays ``q`` (see :meth:`_evaluated`).
         """
-        if self._weights_cache is not None and self._weights_cache[0] is q:
-            return self._weights_cache[1]
         if not self.has_pairs:
-            w = np.zeros(self.n_rows)
-        else:
-            try:
-                _, d, _ = mortar_pairs_3d(self._local(q))
-            except SegmentationError as exc:
-                raise self._guard(exc) from exc
-            w = rows_sum(d.sum(axis=2), self._pair_rows, self.n_rows)
-        self._weights_cache = (q, w)
-        return w
+            return np.zeros(self.n_rows)
+        return self._evaluated(q)[1]
 
     def pressures(self, q: FloatArray, lam: FloatArray) -> FloatArray:
         """Nodal pressure lambda_A (standard multipliers interpolate the pressure)."""

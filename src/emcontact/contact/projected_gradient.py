@@ -156,6 +156,7 @@ def force_rows(
     values: Callable[[FloatArray], FloatArray],
     gradients: Callable[[FloatArray], FloatArray],
     dim: int,
+    end_values: tuple[FloatArray, FloatArray] | None = None,
 ) -> FloatArray:
     """Per-pair force directions of a contact block in one of the three force modes.
 
@@ -169,13 +170,16 @@ def force_rows(
         values: Pair coordinates -> the pairs' ``r`` function values, *shape* ``(n_pairs, r)``.
         gradients: Pair coordinates -> their exact gradients, *shape* ``(n_pairs, r, c)``.
         dim: 2 or 3.
+        end_values: The values at q_n and q_1 where the caller has them already (then
+            ``values`` is not called), each *shape* ``(n_pairs, r)``.
 
     Returns:
         *Shape:* ``(n_pairs, r, c)``.
     """
     if mode is ForceMode.DISCRETE_GRADIENT:
         grad = gradients(0.5 * (q_n + q_1))
-        return projected_discrete_gradient(values(q_n), values(q_1), grad, q_n, q_1, dim)
+        f_n, f_1 = end_values if end_values is not None else (values(q_n), values(q_1))
+        return projected_discrete_gradient(f_n, f_1, grad, q_n, q_1, dim)
     if mode is ForceMode.MIDPOINT:
         return gradients(0.5 * (q_n + q_1))
     return gradients(q_1)

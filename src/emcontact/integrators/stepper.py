@@ -78,12 +78,14 @@ class _Solution:
 _SetCheck = Callable[[FloatArray, FloatArray], bool]
 """Whether the active set changes at an iterate (q_{n+1}, contact multipliers)."""
 
-ACTIVE_SET_CHECK = 1e-6
+ACTIVE_SET_CHECK = 1e-3
 """A Newton solve with contact rows checks the active set once, at the first iterate with
 ||R|| <= ACTIVE_SET_CHECK F_ref and every |Phi_A| <= tolerance_A / ACTIVE_SET_CHECK (gaps
-within about 1e-4 of the model size): if the set changes there, the solve stops and the next
+within about 1e-7 of the model size): if the set changes there, the solve stops and the next
 set starts from that iterate instead of from the converged one. A step is accepted only after a
-converged solve whose set does not change."""
+converged solve whose set does not change. Measured on 8 steps of the ``tori`` contact phase
+(t = 2.02, about 33 active rows): 149 iterations with 1e-6, 113 with 1e-3 and 130 with 1e-2 (its
+gap bound is tighter), the same active sets in all three."""
 
 
 _CsrPlan = tuple[int, IntArray, IntArray, IntArray, IntArray, NDArray[np.int32], NDArray[np.int32]]
