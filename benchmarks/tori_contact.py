@@ -109,7 +109,13 @@ def instrument() -> None:
         return out
 
     Stepper.step = timed_step  # type: ignore[method-assign]
-    factor = linear._DirectSolverBase.factor
+    for cls in (linear.PardisoSolver, linear.SuperLUSolver):
+        _time_factorisations_with_rows(cls)
+
+
+def _time_factorisations_with_rows(cls: Any) -> None:
+    """Record the wall time of each factorisation of a matrix with contact rows."""
+    factor = cls.factor
 
     @functools.wraps(factor)
     def sized(self: Any, A: Any, **kwargs: Any) -> None:
@@ -118,7 +124,7 @@ def instrument() -> None:
         if A.shape[0] > N_DOFS[0]:  # a Newton matrix with contact rows
             ROW_FACTORS.append(time.perf_counter() - t0)
 
-    linear._DirectSolverBase.factor = sized  # type: ignore[method-assign]
+    cls.factor = sized
 
 
 def main() -> None:

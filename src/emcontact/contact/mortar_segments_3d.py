@@ -325,7 +325,8 @@ def segment_pair_replayed(xy, g, dmat, mmat, poly, starts):  # type: ignore[no-u
 
     The real parts must be those of the :func:`segment_pair_recorded` call that filled
     ``starts``; each back-projection is one Newton step from the recorded solution, which is
-    exact for the complex step.
+    exact for the complex step. Only the weighted gaps ``g`` are integrated (what the
+    complex-step gradients need); ``dmat`` and ``mmat`` are left at zero.
     """
     return _segment(xy, g, dmat, mmat, poly, starts, MODE_REPLAY)
 
@@ -432,9 +433,10 @@ def _segment(xy, g, dmat, mmat, poly, starts, mode):  # type: ignore[no-untyped-
             for a in range(4):
                 wa = w * ns[a]
                 g[a] += wa * gap
-                for b in range(4):
-                    dmat[a, b] += wa * ns[b]
-                    mmat[a, b] += wa * nm[b]
+                if mode != MODE_REPLAY:  # the complex step differentiates the gaps only
+                    for b in range(4):
+                        dmat[a, b] += wa * ns[b]
+                        mmat[a, b] += wa * nm[b]
     return STATUS_OK, nv
 
 
