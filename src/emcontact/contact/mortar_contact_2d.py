@@ -202,17 +202,19 @@ class MortarContact2D(WeightedGapRows):
     def weights(self, q: FloatArray) -> FloatArray:
         """D_A = sum_B n_AB: the overlap-weighted length of each row. *Shape:* ``(n_rows,)``.
 
-        The last result is kept for the same array ``q`` (tolerance, evaluability and gaps of
-        one configuration all need it); a new pair set forgets it.
+        The last result is kept with a copy of ``q`` and returned for an equal ``q``
+        (tolerance, evaluability and gaps of one configuration all need it); a new pair set
+        forgets it.
         """
-        if self._weights_cache is not None and self._weights_cache[0] is q:
-            return self._weights_cache[1]
+        kept = self._weights_cache
+        if kept is not None and kept[0].shape == q.shape and np.array_equal(kept[0], q):
+            return kept[1]
         if not self.has_pairs:
             w = np.zeros(self.n_rows)
         else:
             n_ab, _ = mortar_integrals_2d(self._local(q))
             w = rows_sum(n_ab.sum(axis=2), self._pair_rows, self.n_rows)
-        self._weights_cache = (q, w)
+        self._weights_cache = (np.array(q, dtype=np.float64), w)
         return w
 
     def pressures(self, q: FloatArray, lam: FloatArray) -> FloatArray:

@@ -285,26 +285,27 @@ class MortarContact3D(WeightedGapRows):
     def _evaluated(self, q: FloatArray) -> tuple[FloatArray, FloatArray]:
         """Per-pair weighted gaps and the row weights D_A at q, from one segmentation pass.
 
-        *Shapes:* ``(n_pairs, 4)`` and ``(n_rows,)``. The results for the last two arrays
-        ``q`` are kept (q_n and the current iterate: a step evaluates both in every
-        iteration); a new pair set forgets them. Each pair is evaluated on its own, so a
-        subset of these values equals an evaluation of that subset bit for bit.
+        *Shapes:* ``(n_pairs, 4)`` and ``(n_rows,)``. The results for the last two
+        configurations are kept, with a copy of each (q_n and the current iterate: a step
+        evaluates both in every iteration), and returned for an equal ``q``; a new pair set
+        forgets them. Each pair is evaluated on its own, so a subset of these values equals
+        an evaluation of that subset bit for bit.
         """
         for q_kept, g, w in self._eval_cache:
-            if q_kept is q:
+            if q_kept.shape == q.shape and np.array_equal(q_kept, q):
                 return g, w
         try:
             g, d, _ = mortar_pairs_3d(self._local(q))
         except SegmentationError as exc:
             raise self._guard(exc) from exc
         w = rows_sum(d.sum(axis=2), self._pair_rows, self.n_rows)
-        self._eval_cache = [(q, g, w), *self._eval_cache[:1]]
+        self._eval_cache = [(np.array(q, dtype=np.float64), g, w), *self._eval_cache[:1]]
         return g, w
 
     def weights(self, q: FloatArray) -> FloatArray:
         """D_A = sum_B D_AB: the overlap-weighted area of each row. *Shape:* ``(n_rows,)``.
 
-        Kept for the last two arrays ``q`` (see :meth:`_evaluated`).
+        Kept for the last two configurations (see :meth:`_evaluated`).
         """
         if not self.has_pairs:
             return np.zeros(self.n_rows)

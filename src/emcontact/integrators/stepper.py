@@ -78,14 +78,18 @@ class _Solution:
 _SetCheck = Callable[[FloatArray, FloatArray], bool]
 """Whether the active set changes at an iterate (q_{n+1}, contact multipliers)."""
 
-ACTIVE_SET_CHECK = 1e-3
+ACTIVE_SET_CHECK = 1e-2
 """A Newton solve with contact rows checks the active set once, at the first iterate with
-||R|| <= ACTIVE_SET_CHECK F_ref and every |Phi_A| <= tolerance_A / ACTIVE_SET_CHECK (gaps
-within about 1e-7 of the model size): if the set changes there, the solve stops and the next
-set starts from that iterate instead of from the converged one. A step is accepted only after a
-converged solve whose set does not change. Measured on 8 steps of the ``tori`` contact phase
-(t = 2.02, about 33 active rows): 149 iterations with 1e-6, 113 with 1e-3 and 130 with 1e-2 (its
-gap bound is tighter), the same active sets in all three."""
+||R|| <= ACTIVE_SET_CHECK F_ref and every |Phi_A| <= ACTIVE_SET_CHECK_GAP tolerance_A: if the
+set changes there, the solve stops and the next set starts from that iterate instead of from
+the converged one. A step is accepted only after a converged solve whose set does not change.
+Measured on 8 steps of the ``tori`` contact phase (t = 2.02, about 33 active rows): 149
+iterations with the bounds (1e-6, 1e6), 113 with (1e-3, 1e3), 100 with (1e-2, 1e5), the same
+active sets at the end of every step."""
+
+ACTIVE_SET_CHECK_GAP = 1e5
+"""The gap bound of that check, in units of the rows' tolerances (gaps within about 1e-5 of the
+model size)."""
 
 
 _CsrPlan = tuple[int, IntArray, IntArray, IntArray, IntArray, NDArray[np.int32], NDArray[np.int32]]
@@ -606,7 +610,7 @@ class Stepper:
                     set_check is not None
                     and it > 0
                     and R_norm <= ACTIVE_SET_CHECK * f_ref
-                    and (not m or bool(np.all(np.abs(phi) * ACTIVE_SET_CHECK <= phi_tol)))
+                    and (not m or bool(np.all(np.abs(phi) <= ACTIVE_SET_CHECK_GAP * phi_tol)))
                 ):
                     check, set_check = set_check, None  # once per solve
                     if check(q1, lam_c):

@@ -165,3 +165,28 @@ def test_force_tangent_with_rows_adds_zero_blocks_only() -> None:
     b.sum_duplicates()
     np.testing.assert_array_equal(a.indptr, b.indptr)
     np.testing.assert_array_equal(a.indices, b.indices)
+
+
+def test_kept_evaluations_follow_a_configuration_changed_in_place() -> None:
+    """The block keeps its last two segmentations; an array changed in place is evaluated anew."""
+    from emcontact.scenario.build import build
+    from emcontact.scenario.load import load_scenario
+
+    problem = build(load_scenario("tori", overrides=[
+        "body[0].mesh.cells_major=16", "body[0].mesh.cells_minor=8",
+        "body[1].mesh.cells_major=16", "body[1].mesh.cells_minor=8",
+        "body[0].mesh.center=[-124.0, 76.0, -23.0]",
+    ]))  # fmt: skip
+    c = problem.model.contacts[0].constraint
+    q = problem.model.q0.copy()
+    c.begin_step(q, q)
+    phi = c.values(q)
+    assert np.any(phi != 0.0)  # the tubes overlap here: the rows carry weighted gaps
+    w = c.weights(q).copy()
+    moved = 3 * c.row_nodes  # x of the nonmortar nodes
+    q[moved] += 0.5  # in place: same array, other configuration
+    fresh = type(c).values(c, q.copy())
+    assert np.array_equal(c.values(q), fresh)
+    assert not np.array_equal(fresh, phi)
+    q[moved] -= 0.5
+    assert np.array_equal(c.values(q), phi) and np.array_equal(c.weights(q), w)
