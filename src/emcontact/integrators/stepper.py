@@ -581,16 +581,15 @@ class Stepper:
                     co.c_mass * res.mass_scale + f_ref + co.w_new * self._k_scale * res.u_max
                 )
                 tight = REUSE_TIGHTENING if reused else 1.0
-                inc_tol_plain = opts.increment_tolerance * self._L
+                inc_tol = opts.increment_tolerance * self._L
                 res_ok = R_norm <= max(tight * opts.residual_tolerance * f_ref, noise)
                 if m and reused:  # tightened too, not below the rounding level of the gaps
-                    floor = 1e3 * _EPS * float(np.abs(q1).max()) / inc_tol_plain
+                    floor = 1e3 * _EPS * float(np.abs(q1).max()) / inc_tol
                     phi_ok = bool(np.all(np.abs(phi) <= max(tight, floor) * phi_tol))
                 else:
                     phi_ok = bool(np.all(np.abs(phi) <= phi_tol)) if m else True
                 merit = math.hypot(R_norm, held_scale * phi_norm) if m else R_norm
                 # the predictor itself counts as converged when R is at rounding level there
-                inc_tol = opts.increment_tolerance * self._L
                 if reused:  # down to the rounding level of the positions, not below it
                     inc_tol = max(tight * inc_tol, INC_FLOOR * _EPS * _norm(q1))
                 inc_ok = dq_norm <= inc_tol or (it == 0 and R_norm <= noise)
