@@ -204,7 +204,7 @@ class Stepper:
         self._csr_plan: _CsrPlan | None = None
         # (c_M, w, s) of the Newton matrix whose factorisation the solver holds, when later
         # iterates and steps may reuse it (no bilateral rows); None otherwise. Its contact rows
-        # are the step's final active set (see the end of :meth:`step`).
+        # are _reuse_active (later sets differ from them through a bordered system).
         self._reuse_key: ReuseKey | None = None
         self._reuse_active = np.zeros(model.n_contact_rows, dtype=bool)
 
@@ -640,8 +640,6 @@ class Stepper:
                     if use_old:  # the factorisation of an earlier iterate
                         scale = held_scale
                         reused = True
-                        rhs = -np.concatenate([R, scale * phi]) if m else -R
-                        dx = self.solver.solve(rhs) if border is None else border.solve(rhs)
                     else:
                         assert K is not None
                         if combine is not None:  # no rows: K is w K + c_M M already
@@ -656,7 +654,8 @@ class Stepper:
                         held_scale = scale
                         border = None
                         use_old = can_reuse  # the next iterates solve with this factorisation
-                        dx = self.solver.solve(-np.concatenate([R, scale * phi]) if m else -R)
+                    rhs = -np.concatenate([R, scale * phi]) if m else -R
+                    dx = self.solver.solve(rhs) if border is None else border.solve(rhs)
                 except SolverError as exc:
                     raise StepFailedError(str(exc)) from exc
                 if not np.all(np.isfinite(dx)):
