@@ -5,12 +5,14 @@ Pair coordinates are the nonmortar face nodes then the mortar face nodes,
 Each pair contributes to the weighted gaps of its four nonmortar nodes
 (:mod:`emcontact.contact.mortar_segments_3d`).
 
-Derivatives are taken by the **complex step**: the segmentation kernel runs on complex
-coordinates :math:`q + i h e_j` (:math:`h =` :data:`COMPLEX_STEP`) and
-:math:`\partial \tilde g_A/\partial q_j = \operatorname{Im} \tilde g_A(q + i h e_j)/h`, exact to
-round-off, including the motion of the clip polygon (all branch decisions use real parts, so
-the segmentation topology is that of :math:`q`). Second derivatives (Newton matrices only) are
-differences of these exact gradients.
+First derivatives are exact: forward-mode differentiation of the segmentation
+(:mod:`emcontact.contact.mortar_tangents_3d`), including the motion of the clip polygon, with
+the segmentation topology of :math:`q`. The **complex step** of the whole kernel, on coordinates
+:math:`q + i h e_j` (:math:`h =` :data:`COMPLEX_STEP`),
+:math:`\partial \tilde g_A/\partial q_j = \operatorname{Im} \tilde g_A(q + i h e_j)/h`, is kept
+as the independent reference they are tested against (all branch decisions of the kernel use
+real parts, so it is exact to round-off as well, at 24 complex segmentations per pair). Second
+derivatives (Newton matrices only) are differences of the exact gradients.
 """
 
 from __future__ import annotations
@@ -19,19 +21,12 @@ import numba
 import numpy as np
 
 from emcontact._typing import FloatArray, IntArray
-from emcontact.contact.mortar_segments_3d import (
-    MAX_GAUSS,
-    MAX_POLY,
-    STATUS_OK,
-    pair_frame,
-    segment_pair,
-    segment_pair_recorded,
-    segment_pair_replayed,
-)
+from emcontact.contact.mortar_segments_3d import MAX_POLY, STATUS_OK, pair_frame, segment_pair
+from emcontact.contact.mortar_tangents_3d import segment_pair_gradient
 
 COMPLEX_STEP = 1e-170
-"""Imaginary step of the complex-step derivatives. Its square underflows to zero, so the real
-parts of a complex evaluation equal the real evaluation bit for bit (no product of two
+"""Imaginary step of the reference complex-step derivatives. Its square underflows to zero, so
+the real parts of a complex evaluation equal the real evaluation bit for bit (no product of two
 imaginary parts survives) and every branch of the segmentation is taken the same way, even at
 exactly degenerate configurations such as coincident edges."""
 
@@ -66,22 +61,22 @@ def _gradient(local):  # type: ignore[no-untyped-def]
     n_p = local.shape[0]
     out = np.zeros((n_p, 4, 24))
     status = np.zeros(n_p, dtype=np.int64)
-    has = np.zeros(n_p, dtype=np.bool_)
-    n_vert = np.zeros(n_p, dtype=np.int64)
-    starts = np.empty((n_p, MAX_GAUSS, 4))
     for p in numba.prange(n_p):
         g = np.empty(4)
         d = np.empty((4, 4))
         m = np.empty((4, 4))
-        poly = np.empty((MAX_POLY, 2))
-        st, nv = segment_pair_recorded(local[p].reshape(8, 3), g, d, m, poly, starts[p])
+        st, _ = segment_pair_gradient(local[p].reshape(8, 3), g, d, m, out[p])
         status[p] = st
-        n_vert[p] = nv
-        has[p] = st == STATUS_OK and nv > 0
-    work = np.flatnonzero(has)
-    n_w = work.shape[0]
-    for task in numba.prange(n_w * 24):
-        p = work[task // 24]
+    return out, status
+
+
+@numba.njit(cache=True, parallel=True)
+def _gradient_complex_step(local):  # type: ignore[no-untyped-def]
+    n_p = local.shape[0]
+    out = np.zeros((n_p, 4, 24))
+    status = np.zeros(n_p, dtype=np.int64)
+    for task in numba.prange(n_p * 24):
+        p = task // 24
         j = task % 24
         xy = np.empty((8, 3), dtype=np.complex128)
         g = np.empty(4, dtype=np.complex128)
@@ -91,11 +86,9 @@ def _gradient(local):  # type: ignore[no-untyped-def]
         for k in range(24):
             xy[k // 3, k % 3] = local[p, k]
         xy[j // 3, j % 3] += 1j * COMPLEX_STEP
-        st, nv = segment_pair_replayed(xy, g, d, m, poly, starts[p])
-        if nv != n_vert[p]:  # a different clip polygon: no replay (not expected, see above)
-            st, nv = segment_pair(xy, g, d, m, poly)
-            if st != STATUS_OK:
-                status[p] = st
+        st, _ = segment_pair(xy, g, d, m, poly)
+        if st != STATUS_OK:
+            status[p] = st
         for a in range(4):
             out[p, a, j] = g[a].imag / COMPLEX_STEP
     return out, status
@@ -157,7 +150,7 @@ def mortar_weighted_gap_3d(local: FloatArray) -> FloatArray:
 
 
 def mortar_weighted_gap_gradient_3d(local: FloatArray) -> FloatArray:
-    r"""Exact gradients :math:`\partial \tilde g_A / \partial q` (complex step).
+    r"""Exact gradients :math:`\partial \tilde g_A / \partial q` (forward mode).
 
     Args:
         local: Pair coordinates. *Shape:* ``(n_pairs, 24)``.
@@ -166,6 +159,24 @@ def mortar_weighted_gap_gradient_3d(local: FloatArray) -> FloatArray:
         *Shape:* ``(n_pairs, 4, 24)``.
     """
     out, status = _gradient(_as_pairs(local))
+    _check(status)
+    result: FloatArray = out
+    return result
+
+
+def mortar_weighted_gap_gradient_3d_complex_step(local: FloatArray) -> FloatArray:
+    r"""The same gradients by the complex step of the whole segmentation (the reference).
+
+    24 complex evaluations per pair, each with full complex back-projections: independent of the
+    forward-mode derivatives, and about 40 times slower.
+
+    Args:
+        local: Pair coordinates. *Shape:* ``(n_pairs, 24)``.
+
+    Returns:
+        *Shape:* ``(n_pairs, 4, 24)``.
+    """
+    out, status = _gradient_complex_step(_as_pairs(local))
     _check(status)
     result: FloatArray = out
     return result
@@ -263,6 +274,7 @@ __all__ = [
     "mortar_pairs_3d",
     "mortar_weighted_gap_3d",
     "mortar_weighted_gap_gradient_3d",
+    "mortar_weighted_gap_gradient_3d_complex_step",
     "mortar_weighted_gap_hessian_3d",
     "mortar_weighted_gap_row_hessians_3d",
     "segmentation_polygons_3d",

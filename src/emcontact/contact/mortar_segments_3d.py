@@ -35,8 +35,10 @@ nonmortar body along :math:`n_0`.
 
 All decisions (facing test, inside tests of the clipper, sliver drop, Newton stopping) use real
 parts only, and the arithmetic is analytic otherwise, so the same kernel evaluated on complex
-coordinates :math:`q + i h e_j` gives exact derivatives by the complex step (see
-:mod:`emcontact.contact.mortar_gap_3d`).
+coordinates :math:`q + i h e_j` gives exact derivatives by the complex step (the reference of
+:mod:`emcontact.contact.mortar_gap_3d`). The production derivatives are forward mode
+(:mod:`emcontact.contact.mortar_tangents_3d`), which shares :func:`prepare_pair` and repeats
+the clipper's decisions and arithmetic.
 """
 
 from __future__ import annotations
@@ -142,21 +144,6 @@ def _inverse_bilinear(pts, p0, p1, out):  # type: ignore[no-untyped-def]
                 out[1] = eta
                 return abs(xi.real) < 1.5 and abs(eta.real) < 1.5
     return False
-
-
-@numba.njit(cache=True)
-def _newton_step_bilinear(pts, p0, p1, xi0, eta0, out):  # type: ignore[no-untyped-def]
-    """One Newton step of the inverse bilinear map from (xi0, eta0) (real start values).
-
-    From the converged real solution one step is exact for the imaginary part of a complex-step
-    evaluation (the perturbation is infinitesimal, so the problem is linear in it).
-    """
-    xi = xi0 + 0.0 * p0
-    eta = eta0 + 0.0 * p0
-    r0, r1, a00, a01, a10, a11 = _bilinear_residual(pts, p0, p1, xi, eta)
-    det = a00 * a11 - a01 * a10
-    out[0] = xi - (a11 * r0 - a01 * r1) / det
-    out[1] = eta - (a00 * r1 - a10 * r0) / det
 
 
 @numba.njit(cache=True)
@@ -282,12 +269,65 @@ def pair_frame(x):  # type: ignore[no-untyped-def]
     return f
 
 
-MAX_GAUSS = MAX_POLY * 7
-"""Room for the Gauss points of one pair (7 per fan triangle)."""
+@numba.njit(cache=True)
+def project_pair(xy, fr, s, m, hs, hm):  # type: ignore[no-untyped-def]
+    r"""Plane coordinates of both faces in the frame ``fr`` of :func:`pair_frame`.
 
-MODE_PLAIN = 0
-MODE_RECORD = 1
-MODE_REPLAY = 2
+    Writes :math:`s_i = ((x_i - c)\cdot t_1, (x_i - c)\cdot t_2)`, :math:`h_{s,i} = (x_i - c)
+    \cdot n_0` and likewise :math:`m_i, h_{m,i}` for the mortar nodes. *Shapes:* xy ``(8, 3)``,
+    s and m ``(4, 2)``, hs and hm ``(4,)`` (same dtype as ``xy``).
+    """
+    for i in range(4):
+        for k in range(2):
+            s[i, k] = 0.0
+            m[i, k] = 0.0
+        hs[i] = 0.0
+        hm[i] = 0.0
+        for d in range(3):
+            rx = xy[i, d] - fr[0, d]
+            ry = xy[4 + i, d] - fr[0, d]
+            s[i, 0] += rx * fr[1, d]
+            s[i, 1] += rx * fr[2, d]
+            hs[i] += rx * fr[3, d]
+            m[i, 0] += ry * fr[1, d]
+            m[i, 1] += ry * fr[2, d]
+            hm[i] += ry * fr[3, d]
+
+
+@numba.njit(cache=True)
+def prepare_pair(xy, s, m, hs, hm, sub):  # type: ignore[no-untyped-def]
+    """Steps 1-2 of the segmentation and the convexity checks of step 3.
+
+    Fills the plane coordinates (see :func:`project_pair`) and ``sub``, the projected mortar
+    quad reversed to counter-clockwise order (*shape* ``(4, 2)``).
+
+    Returns:
+        ``(status, go)``: ``go`` is False when the pair contributes nothing (not facing, or the
+        mortar face seen edge-on; status OK) or cannot be segmented (status NONCONVEX).
+    """
+    x = xy[:4]
+    y = xy[4:]
+    fr = pair_frame(x)
+    # facing test with the mortar face's centre normal
+    e1 = y[2] - y[0]
+    e2 = y[3] - y[1]
+    nmx = e1[1] * e2[2] - e1[2] * e2[1]
+    nmy = e1[2] * e2[0] - e1[0] * e2[2]
+    nmz = e1[0] * e2[1] - e1[1] * e2[0]
+    facing = nmx * fr[3, 0] + nmy * fr[3, 1] + nmz * fr[3, 2]
+    nm_len = np.sqrt(nmx.real * nmx.real + nmy.real * nmy.real + nmz.real * nmz.real)
+    if facing.real >= -FACING_MIN * nm_len:
+        return STATUS_OK, False
+    project_pair(xy, fr, s, m, hs, hm)
+    if not _convex_ccw(s):
+        return STATUS_NONCONVEX, False
+    # the mortar quad is clockwise seen along n0: reverse it for the clipper
+    for i in range(4):
+        sub[i, 0] = m[3 - i, 0]
+        sub[i, 1] = m[3 - i, 1]
+    if not _convex_ccw(sub):
+        return STATUS_OK, False  # seen edge-on from the nonmortar plane: no contact pair
+    return STATUS_OK, True
 
 
 @numba.njit(cache=True)
@@ -305,82 +345,20 @@ def segment_pair(xy, g, dmat, mmat, poly):  # type: ignore[no-untyped-def]
         ``(status, n_vertices)``: a ``STATUS_*`` code and the vertex count of the clip polygon
         (0 when the pair contributes nothing). The outputs are zeroed first.
     """
-    starts = np.empty((1, 4))
-    return _segment(xy, g, dmat, mmat, poly, starts, MODE_PLAIN)
-
-
-@numba.njit(cache=True)
-def segment_pair_recorded(xy, g, dmat, mmat, poly, starts):  # type: ignore[no-untyped-def]
-    """Like :func:`segment_pair` (real coordinates), recording the back-projections.
-
-    ``starts`` (*shape* ``(MAX_GAUSS, 4)``) receives the nonmortar xi, eta and the mortar
-    xi, eta of every Gauss point.
-    """
-    return _segment(xy, g, dmat, mmat, poly, starts, MODE_RECORD)
-
-
-@numba.njit(cache=True)
-def segment_pair_replayed(xy, g, dmat, mmat, poly, starts):  # type: ignore[no-untyped-def]
-    """Like :func:`segment_pair` on complex coordinates, replaying a recorded call.
-
-    The real parts must be those of the :func:`segment_pair_recorded` call that filled
-    ``starts``; each back-projection is one Newton step from the recorded solution, which is
-    exact for the complex step. Only the weighted gaps ``g`` are integrated (what the
-    complex-step gradients need); ``dmat`` and ``mmat`` are left at zero.
-    """
-    return _segment(xy, g, dmat, mmat, poly, starts, MODE_REPLAY)
-
-
-@numba.njit(cache=True)
-def _segment(xy, g, dmat, mmat, poly, starts, mode):  # type: ignore[no-untyped-def]
-    """Segment and integrate one pair (see :func:`segment_pair`); ``mode`` = ``MODE_*``."""
     for a in range(4):
         g[a] = 0.0
         for b in range(4):
             dmat[a, b] = 0.0
             mmat[a, b] = 0.0
-    x = xy[:4]
-    y = xy[4:]
-    fr = pair_frame(x)
-    # facing test with the mortar face's centre normal
-    e1 = y[2] - y[0]
-    e2 = y[3] - y[1]
-    nmx = e1[1] * e2[2] - e1[2] * e2[1]
-    nmy = e1[2] * e2[0] - e1[0] * e2[2]
-    nmz = e1[0] * e2[1] - e1[1] * e2[0]
-    facing = nmx * fr[3, 0] + nmy * fr[3, 1] + nmz * fr[3, 2]
-    nm_len = np.sqrt(nmx.real * nmx.real + nmy.real * nmy.real + nmz.real * nmz.real)
-    if facing.real >= -FACING_MIN * nm_len:
-        return STATUS_OK, 0
     s = np.empty((4, 2), dtype=xy.dtype)
     m = np.empty((4, 2), dtype=xy.dtype)
     hs = np.empty(4, dtype=xy.dtype)
     hm = np.empty(4, dtype=xy.dtype)
-    for i in range(4):
-        for k in range(2):
-            s[i, k] = 0.0
-            m[i, k] = 0.0
-        hs[i] = 0.0
-        hm[i] = 0.0
-        for d in range(3):
-            rx = x[i, d] - fr[0, d]
-            ry = y[i, d] - fr[0, d]
-            s[i, 0] += rx * fr[1, d]
-            s[i, 1] += rx * fr[2, d]
-            hs[i] += rx * fr[3, d]
-            m[i, 0] += ry * fr[1, d]
-            m[i, 1] += ry * fr[2, d]
-            hm[i] += ry * fr[3, d]
-    if not _convex_ccw(s):
-        return STATUS_NONCONVEX, 0
-    area_s = _polygon_area(s, 4)
-    # the mortar quad is clockwise seen along n0: reverse it for the clipper
     sub = np.empty((4, 2), dtype=xy.dtype)
-    for i in range(4):
-        sub[i, 0] = m[3 - i, 0]
-        sub[i, 1] = m[3 - i, 1]
-    if not _convex_ccw(sub):
-        return STATUS_OK, 0  # seen edge-on from the nonmortar plane: no contact pair
+    status, go = prepare_pair(xy, s, m, hs, hm, sub)
+    if not go:
+        return status, 0
+    area_s = _polygon_area(s, 4)
     work = np.empty((MAX_POLY, 2), dtype=xy.dtype)
     nv = _clip(sub, 4, s, work, poly)
     if nv < 0:
@@ -410,20 +388,10 @@ def _segment(xy, g, dmat, mmat, poly, starts, mode):  # type: ignore[no-untyped-
         for q in range(TRI_RULE.shape[0]):
             px = ox + TRI_RULE[q, 1] * ax + TRI_RULE[q, 2] * bx
             py = oy + TRI_RULE[q, 1] * ay + TRI_RULE[q, 2] * by
-            k = 7 * t + q
-            if mode == MODE_REPLAY:
-                _newton_step_bilinear(s, px, py, starts[k, 0], starts[k, 1], ls)
-                _newton_step_bilinear(m, px, py, starts[k, 2], starts[k, 3], lm)
-            else:
-                if not _inverse_bilinear(s, px, py, ls):
-                    return STATUS_NO_INVERSE, 0
-                if not _inverse_bilinear(m, px, py, lm):
-                    return STATUS_NO_INVERSE, 0
-                if mode == MODE_RECORD:
-                    starts[k, 0] = ls[0].real
-                    starts[k, 1] = ls[1].real
-                    starts[k, 2] = lm[0].real
-                    starts[k, 3] = lm[1].real
+            if not _inverse_bilinear(s, px, py, ls):
+                return STATUS_NO_INVERSE, 0
+            if not _inverse_bilinear(m, px, py, lm):
+                return STATUS_NO_INVERSE, 0
             _shape(ls[0], ls[1], ns)
             _shape(lm[0], lm[1], nm)
             gap = 0.0 * px
@@ -433,10 +401,9 @@ def _segment(xy, g, dmat, mmat, poly, starts, mode):  # type: ignore[no-untyped-
             for a in range(4):
                 wa = w * ns[a]
                 g[a] += wa * gap
-                if mode != MODE_REPLAY:  # the complex step differentiates the gaps only
-                    for b in range(4):
-                        dmat[a, b] += wa * ns[b]
-                        mmat[a, b] += wa * nm[b]
+                for b in range(4):
+                    dmat[a, b] += wa * ns[b]
+                    mmat[a, b] += wa * nm[b]
     return STATUS_OK, nv
 
 
@@ -461,7 +428,6 @@ def clip_polygon_area(xy: FloatArray) -> tuple[int, float]:
 __all__ = [
     "CLIP_TOL",
     "FACING_MIN",
-    "MAX_GAUSS",
     "MAX_POLY",
     "SLIVER_3D",
     "STATUS_NONCONVEX",
@@ -470,7 +436,7 @@ __all__ = [
     "TRI_RULE",
     "clip_polygon_area",
     "pair_frame",
+    "prepare_pair",
+    "project_pair",
     "segment_pair",
-    "segment_pair_recorded",
-    "segment_pair_replayed",
 ]

@@ -87,11 +87,25 @@ def _rigid_basis(z, dim):  # type: ignore[no-untyped-def]
     return basis, rank
 
 
+@numba.njit(cache=True)
+def _contributes(f_n, f_1, grad):  # type: ignore[no-untyped-def]
+    """Whether a pair has a nonzero value at either end or a nonzero midpoint gradient."""
+    for a in range(f_n.shape[0]):
+        if f_n[a] != 0.0 or f_1[a] != 0.0:
+            return True
+        for j in range(grad.shape[1]):
+            if grad[a, j] != 0.0:
+                return True
+    return False
+
+
 @numba.njit(cache=True, parallel=True)
 def _projected(f_n, f_1, grad_mid, q_n, q_1, dim, rtol):  # type: ignore[no-untyped-def]
     n_p, r, c = grad_mid.shape
     out = grad_mid.copy()
     for p in numba.prange(n_p):
+        if not _contributes(f_n[p], f_1[p], grad_mid[p]):
+            continue  # beta = 0: the discrete gradient is the (zero) midpoint gradient
         dq = q_1[p] - q_n[p]
         dd = np.sum(dq * dq)
         if dd == 0.0:

@@ -16,6 +16,7 @@ from emcontact.contact.mortar_gap_3d import (
     mortar_pairs_3d,
     mortar_weighted_gap_3d,
     mortar_weighted_gap_gradient_3d,
+    mortar_weighted_gap_gradient_3d_complex_step,
     mortar_weighted_gap_hessian_3d,
     segmentation_polygons_3d,
 )
@@ -29,6 +30,7 @@ from emcontact.contact.mortar_segments_3d import (
     pair_frame,
     segment_pair,
 )
+from emcontact.contact.mortar_tangents_3d import segment_pair_gradient
 from emcontact.contact.projected_gradient import (
     RIGID_RTOL,
     net_force_and_torque_3d,
@@ -42,6 +44,9 @@ EXACT_TOL = 1e-14
 INVARIANCE_TOL = 1e-13
 """Relative tolerance of the rigid-motion invariance of g, D, M and the clip area."""
 GRADIENT_FD_TOL = 1e-7
+"""Relative: the exact gradient against central differences of step 1e-6 of the face size."""
+FORWARD_TOL = 1e-13
+"""Relative: forward-mode gradients against the complex step (both exact to round-off)."""
 """Relative tolerance of the complex-step gradient against central differences."""
 HESSIAN_FD_TOL = 1e-5
 """Relative tolerance of the forward-difference Hessian against central differences."""
@@ -425,6 +430,50 @@ def test_gradient_against_central_differences() -> None:
         for a in range(4):
             ef, et = _momentum_errors(q[p], grad[p, a])
             assert ef <= MOMENTUM_TOL and et <= MOMENTUM_TOL, (p, a, ef, et, MOMENTUM_TOL)
+
+
+def _gradient_cases() -> dict[str, np.ndarray]:
+    """Pairs of every clip topology, degenerate ones included, in random rigid placements."""
+    rng = np.random.default_rng(37)
+    warped = SQUARE.copy()
+    warped[:, 2] = 0.1 * np.array([1.0, -1.0, 1.0, -1.0])
+    cases = {f"random_{k}": _random_pair(rng, warp=0.05) for k in range(10)}
+    for name, (box, _) in RECTANGLES.items():
+        if "disjoint" not in name:
+            cases[name] = _pair(SQUARE, _rect_mortar(*box, h=0.05))
+    cases["coincident"] = _pair(SQUARE, SQUARE[[0, 3, 2, 1]] + [0.0, 0.0, 0.02])
+    cases["coincident_warped"] = _pair(warped, warped[[0, 3, 2, 1]])
+    cases["shared_edge"] = _pair(SQUARE, _rect_mortar(0.0, 0.6, 0.3, 1.4, h=0.01))
+    rot = (SQUARE[:, :2] - 0.5) @ rotation(np.pi / 4).T + 0.5
+    cases["rotated_45"] = _pair(SQUARE, np.column_stack([rot, np.full(4, 0.03)])[::-1])
+    return {
+        k: _rigid3(q, random_rotation(rng, 3), rng.normal(0.0, 3.0, 3)) for k, q in cases.items()
+    }
+
+
+def test_forward_mode_gradient_against_the_complex_step() -> None:
+    cases = _gradient_cases()
+    q = np.array(list(cases.values()))
+    grad = mortar_weighted_gap_gradient_3d(q)
+    ref = mortar_weighted_gap_gradient_3d_complex_step(q)
+    for p, name in enumerate(cases):
+        scale = np.abs(ref[p]).max()
+        assert scale > 0.0, name
+        err = np.abs(grad[p] - ref[p]).max() / scale
+        assert err <= FORWARD_TOL, (name, err, FORWARD_TOL)
+
+
+def test_forward_mode_values_equal_the_value_kernel_bit_for_bit() -> None:
+    for name, q in _gradient_cases().items():
+        status, nv, g, d, m, _ = _kernel(q)
+        gt = np.empty(4)
+        dt = np.empty((4, 4))
+        mt = np.empty((4, 4))
+        grad = np.empty((4, 24))
+        st, nt = segment_pair_gradient(q.reshape(8, 3), gt, dt, mt, grad)
+        assert (st, nt) == (status, nv), name
+        for a, b in ((gt, g), (dt, d), (mt, m)):
+            np.testing.assert_array_equal(a, b, err_msg=name)
 
 
 def test_gradient_is_zero_without_overlap() -> None:

@@ -1,0 +1,411 @@
+r"""Exact first derivatives of one 3D mortar pair by forward-mode differentiation.
+
+The weighted gaps of a pair (:mod:`emcontact.contact.mortar_segments_3d`) depend on the 24
+pair coordinates :math:`q` through the *plane data* of the nonmortar frame: the in-plane
+coordinates :math:`s_i, m_i \in \mathbb{R}^2` and the heights :math:`h_{s,i}, h_{m,i}` of the
+four nonmortar and four mortar nodes. The heights enter linearly,
+
+.. math::
+
+    \tilde g_A = \sum_i M_{Ai}\, h_{m,i} - \sum_i D_{Ai}\, h_{s,i},
+
+with the mortar integrals :math:`D, M` of the same quadrature, so
+:math:`\partial\tilde g_A/\partial h_{m,i} = M_{Ai}` and
+:math:`\partial\tilde g_A/\partial h_{s,i} = -D_{Ai}`. The in-plane dependence is carried
+through the clip, the fan triangulation and the back-projections in forward mode, with one
+tangent per in-plane coordinate (16 of them, :data:`N_PLANE`):
+
+* a clip vertex that is a polygon corner carries that corner's unit tangent; an edge
+  intersection :math:`p + t (c - p)` with :math:`t = d_p / (d_p - d_c)` (the signed distances of
+  the edge's end points to the clip line) carries
+  :math:`\dot p + \dot t (c - p) + t(\dot c - \dot p)`, with
+  :math:`\dot t = (d_p \dot d_c - \dot d_p d_c)/(d_p - d_c)^2`;
+* a back-projection :math:`\sum_i N_i(\xi) s_i = p` carries, by the implicit function theorem,
+  :math:`J\dot\xi = \dot p - \sum_i N_i(\xi)\,\dot s_i` with :math:`J = \partial(\sum_i N_i s_i)
+  / \partial\xi`;
+* the fan triangle areas, the Gauss points, the shape functions and the gap follow by the
+  product rule.
+
+The chain rule to the pair coordinates uses :math:`\partial(s, m, h_s, h_m)/\partial q`: for the
+mortar nodes it is the frame :math:`(t_1, t_2, n_0)` itself; for the nonmortar nodes, which
+move the frame, it is taken by the complex step (:data:`PLANE_STEP`) on the projection alone,
+exact to round-off.
+
+Every branch decision (facing, convexity, the clipper's inside tests, the sliver drop, Newton
+stopping) is made on the real values with the arithmetic of the value kernel, so the values
+computed alongside equal those of :func:`~emcontact.contact.mortar_segments_3d.segment_pair` bit
+for bit and the derivatives are those of the segmentation topology of :math:`q`. The complex-step
+gradient of the whole segmentation (:func:`~emcontact.contact.mortar_gap_3d.
+mortar_weighted_gap_gradient_3d_complex_step`) is the reference these derivatives are tested
+against.
+"""
+
+from __future__ import annotations
+
+import numba
+import numpy as np
+
+from emcontact.contact.mortar_segments_3d import (
+    _ETA,
+    _XI,
+    CLIP_TOL,
+    MAX_POLY,
+    SLIVER_3D,
+    STATUS_NO_INVERSE,
+    STATUS_NONCONVEX,
+    STATUS_OK,
+    TRI_RULE,
+    _cross2,
+    _inverse_bilinear,
+    _polygon_area,
+    _shape,
+    pair_frame,
+    prepare_pair,
+    project_pair,
+)
+
+N_PLANE = 16
+"""In-plane coordinates carried as tangents: :math:`s_{i,k}` at ``2 i + k`` and
+:math:`m_{i,k}` at ``8 + 2 i + k``."""
+
+PLANE_STEP = 1e-170
+"""Imaginary step of the complex-step derivative of the projection (its square underflows)."""
+
+
+@numba.njit(cache=True, inline="always")
+def _distance_tangent(dclip, k, k1, ex, ey, rx, ry, dpts, i, out):  # type: ignore[no-untyped-def]
+    """Tangent of the signed distance ``cross(e, r)`` of ``pts[i]`` to the clip line.
+
+    e = clip[k1] - clip[k] and r = pts[i] - clip[k]; ``rx, ry`` are the values of r.
+    """
+    for j in range(out.shape[0]):
+        dex = dclip[k1, 0, j] - dclip[k, 0, j]
+        dey = dclip[k1, 1, j] - dclip[k, 1, j]
+        drx = dpts[i, 0, j] - dclip[k, 0, j]
+        dry = dpts[i, 1, j] - dclip[k, 1, j]
+        out[j] = dex * ry + ex * dry - dey * rx - ey * drx
+
+
+@numba.njit(cache=True, inline="always")
+def _crossing(work, dwork, i_p, i_c, dp, dc, tp, tc, out, dout, n):  # type: ignore[no-untyped-def]
+    """Write the clip-line crossing of the edge (work[i_p], work[i_c]) and its tangent at n.
+
+    ``dp``, ``dc``: signed distances of the end points to the clip line; ``tp``, ``tc``: their
+    tangents. The values use the arithmetic of :func:`~emcontact.contact.mortar_segments_3d._clip`.
+    """
+    px = work[i_p, 0]
+    py = work[i_p, 1]
+    cx = work[i_c, 0]
+    cy = work[i_c, 1]
+    t = dp / (dp - dc)
+    out[n, 0] = px + t * (cx - px)
+    out[n, 1] = py + t * (cy - py)
+    den = (dp - dc) * (dp - dc)
+    for j in range(tp.shape[0]):
+        dt = (dp * tc[j] - tp[j] * dc) / den
+        d0 = dwork[i_p, 0, j]
+        d1 = dwork[i_p, 1, j]
+        dout[n, 0, j] = d0 + dt * (cx - px) + t * (dwork[i_c, 0, j] - d0)
+        dout[n, 1, j] = d1 + dt * (cy - py) + t * (dwork[i_c, 1, j] - d1)
+
+
+@numba.njit(cache=True)
+def _clip_tangent(subject, dsub, n_sub, clip, dclip, work, dwork, out, dout):  # type: ignore[no-untyped-def]
+    """The clipper of the value kernel (same decisions, same arithmetic) with tangents.
+
+    *Shapes:* subject ``(n_sub, 2)`` with tangents dsub ``(n_sub, 2, N)``; clip ``(4, 2)`` with
+    dclip ``(4, 2, N)``; work, out ``(MAX_POLY, 2)``; dwork, dout ``(MAX_POLY, 2, N)``.
+    Returns the vertex count written into ``out`` and ``dout`` (-1: overflow, not expected).
+    """
+    n_t = dsub.shape[2]
+    tp = np.empty(n_t)
+    tc = np.empty(n_t)
+    n_in = n_sub
+    for i in range(n_sub):
+        out[i, 0] = subject[i, 0]
+        out[i, 1] = subject[i, 1]
+        for k in range(2):
+            for j in range(n_t):
+                dout[i, k, j] = dsub[i, k, j]
+    for k in range(4):
+        if n_in == 0:
+            return 0
+        for i in range(n_in):
+            work[i, 0] = out[i, 0]
+            work[i, 1] = out[i, 1]
+            for d in range(2):
+                for j in range(n_t):
+                    dwork[i, d, j] = dout[i, d, j]
+        k1 = (k + 1) % 4
+        ax = clip[k, 0]
+        ay = clip[k, 1]
+        ex = clip[k1, 0] - ax
+        ey = clip[k1, 1] - ay
+        band = CLIP_TOL * (ex * ex + ey * ey)
+        n_out = 0
+        i_p = n_in - 1
+        rx = work[i_p, 0] - ax
+        ry = work[i_p, 1] - ay
+        dp = _cross2(ex, ey, rx, ry)
+        _distance_tangent(dclip, k, k1, ex, ey, rx, ry, dwork, i_p, tp)
+        for i in range(n_in):
+            cx = work[i, 0]
+            cy = work[i, 1]
+            dc = _cross2(ex, ey, cx - ax, cy - ay)
+            _distance_tangent(dclip, k, k1, ex, ey, cx - ax, cy - ay, dwork, i, tc)
+            if dc >= -band:  # cur in or on
+                if dp < -band and dc > band:  # out -> in: enter
+                    _crossing(work, dwork, i_p, i, dp, dc, tp, tc, out, dout, n_out)
+                    n_out += 1
+                out[n_out, 0] = cx
+                out[n_out, 1] = cy
+                for d in range(2):
+                    for j in range(n_t):
+                        dout[n_out, d, j] = dwork[i, d, j]
+                n_out += 1
+            elif dp > band:  # in -> out: leave
+                _crossing(work, dwork, i_p, i, dp, dc, tp, tc, out, dout, n_out)
+                n_out += 1
+            i_p = i
+            dp = dc
+            for j in range(n_t):
+                tp[j] = tc[j]
+            if n_out > MAX_POLY - 2:
+                return -1
+        n_in = n_out
+    return n_in
+
+
+@numba.njit(cache=True, inline="always")
+def _xi_tangent(pts, xi, eta, dpx, dpy, offset, out):  # type: ignore[no-untyped-def]
+    """Tangent of the back-projection sum_i N_i(xi) pts[i] = p (implicit function theorem).
+
+    ``pts`` carries the unit tangents of the in-plane coordinates ``offset + 2 i + k``.
+    *Shapes:* dpx, dpy ``(N,)``; out ``(2, N)``.
+    """
+    a00 = 0.0
+    a01 = 0.0
+    a10 = 0.0
+    a11 = 0.0
+    for i in range(4):
+        dxi = 0.25 * _XI[i] * (1.0 + _ETA[i] * eta)
+        deta = 0.25 * _ETA[i] * (1.0 + _XI[i] * xi)
+        a00 += dxi * pts[i, 0]
+        a01 += deta * pts[i, 0]
+        a10 += dxi * pts[i, 1]
+        a11 += deta * pts[i, 1]
+    inv = 1.0 / (a00 * a11 - a01 * a10)
+    r0 = dpx.copy()
+    r1 = dpy.copy()
+    for i in range(4):
+        n = 0.25 * (1.0 + _XI[i] * xi) * (1.0 + _ETA[i] * eta)
+        r0[offset + 2 * i] -= n
+        r1[offset + 2 * i + 1] -= n
+    for j in range(r0.shape[0]):
+        out[0, j] = (a11 * r0[j] - a01 * r1[j]) * inv
+        out[1, j] = (a00 * r1[j] - a10 * r0[j]) * inv
+
+
+@numba.njit(cache=True, inline="always")
+def _shape_tangent(xi, eta, dxi, out):  # type: ignore[no-untyped-def]
+    """Tangents of the four bilinear shape functions at (xi, eta).
+
+    *Shapes:* dxi ``(2, N)`` (the tangents of xi and eta), out ``(4, N)``.
+    """
+    for i in range(4):
+        gx = 0.25 * _XI[i] * (1.0 + _ETA[i] * eta)
+        ge = 0.25 * _ETA[i] * (1.0 + _XI[i] * xi)
+        for j in range(dxi.shape[1]):
+            out[i, j] = gx * dxi[0, j] + ge * dxi[1, j]
+
+
+@numba.njit(cache=True)
+def plane_jacobian(xy, jac):  # type: ignore[no-untyped-def]
+    r"""Derivatives of the plane data (s, m, h_s, h_m) with respect to the pair coordinates.
+
+    Rows: :math:`s_{i,k}` at ``2 i + k``, :math:`m_{i,k}` at ``8 + 2 i + k``, :math:`h_{s,i}` at
+    ``16 + i``, :math:`h_{m,i}` at ``20 + i``; columns: the 24 pair coordinates. The mortar
+    columns are the frame itself; the nonmortar ones, which move the frame, come from the complex
+    step. *Shapes:* xy ``(8, 3)`` (real), jac ``(24, 24)``.
+    """
+    for r in range(24):
+        for c in range(24):
+            jac[r, c] = 0.0
+    fr = pair_frame(xy[:4])
+    for i in range(4):
+        for d in range(3):
+            c = 12 + 3 * i + d
+            jac[8 + 2 * i, c] = fr[1, d]
+            jac[8 + 2 * i + 1, c] = fr[2, d]
+            jac[20 + i, c] = fr[3, d]
+    xc = np.empty((8, 3), dtype=np.complex128)
+    s = np.empty((4, 2), dtype=np.complex128)
+    m = np.empty((4, 2), dtype=np.complex128)
+    hs = np.empty(4, dtype=np.complex128)
+    hm = np.empty(4, dtype=np.complex128)
+    for c in range(12):
+        for a in range(8):
+            for d in range(3):
+                xc[a, d] = xy[a, d]
+        xc[c // 3, c % 3] += 1j * PLANE_STEP
+        frc = pair_frame(xc[:4])
+        project_pair(xc, frc, s, m, hs, hm)
+        for i in range(4):
+            for k in range(2):
+                jac[2 * i + k, c] = s[i, k].imag / PLANE_STEP
+                jac[8 + 2 * i + k, c] = m[i, k].imag / PLANE_STEP
+            jac[16 + i, c] = hs[i].imag / PLANE_STEP
+            jac[20 + i, c] = hm[i].imag / PLANE_STEP
+
+
+@numba.njit(cache=True)
+def segment_pair_gradient(xy, g, dmat, mmat, grad):  # type: ignore[no-untyped-def]
+    r"""Weighted gaps, mortar integrals and the exact gradient of the weighted gaps of one pair.
+
+    Args:
+        xy: Nonmortar then mortar node coordinates (real). *Shape:* ``(8, 3)``.
+        g: Output :math:`	ilde g_A`. *Shape:* ``(4,)``.
+        dmat: Output :math:`D_{AB}`. *Shape:* ``(4, 4)``.
+        mmat: Output :math:`M_{AC}`. *Shape:* ``(4, 4)``.
+        grad: Output :math:`\partial	ilde g_A/\partial q_j`, node-major. *Shape:* ``(4, 24)``.
+
+    Returns:
+        ``(status, n_vertices)`` as :func:`~emcontact.contact.mortar_segments_3d.segment_pair`;
+        the values equal that kernel's bit for bit. The outputs are zeroed first.
+    """
+    n_t = N_PLANE
+    for a in range(4):
+        g[a] = 0.0
+        for b in range(4):
+            dmat[a, b] = 0.0
+            mmat[a, b] = 0.0
+        for j in range(24):
+            grad[a, j] = 0.0
+    s = np.empty((4, 2))
+    m = np.empty((4, 2))
+    hs = np.empty(4)
+    hm = np.empty(4)
+    sub = np.empty((4, 2))
+    status, go = prepare_pair(xy, s, m, hs, hm, sub)
+    if not go:
+        return status, 0
+    area_s = _polygon_area(s, 4)
+    # unit tangents of the corners: s_i at 2 i + k; sub_i = m_{3 - i} at 8 + 2 (3 - i) + k
+    dclip = np.zeros((4, 2, n_t))
+    dsub = np.zeros((4, 2, n_t))
+    for i in range(4):
+        for k in range(2):
+            dclip[i, k, 2 * i + k] = 1.0
+            dsub[i, k, 8 + 2 * (3 - i) + k] = 1.0
+    poly = np.empty((MAX_POLY, 2))
+    work = np.empty((MAX_POLY, 2))
+    dpoly = np.empty((MAX_POLY, 2, n_t))
+    dwork = np.empty((MAX_POLY, 2, n_t))
+    nv = _clip_tangent(sub, dsub, 4, s, dclip, work, dwork, poly, dpoly)
+    if nv < 0:
+        return STATUS_NONCONVEX, 0
+    if nv < 3:
+        return STATUS_OK, 0
+    if _polygon_area(poly, nv) <= SLIVER_3D * area_s:
+        return STATUS_OK, 0
+    ox = 0.0
+    oy = 0.0
+    dox = np.zeros(n_t)
+    doy = np.zeros(n_t)
+    for i in range(nv):
+        ox += poly[i, 0]
+        oy += poly[i, 1]
+        for j in range(n_t):
+            dox[j] += dpoly[i, 0, j]
+            doy[j] += dpoly[i, 1, j]
+    ox = ox / nv
+    oy = oy / nv
+    for j in range(n_t):
+        dox[j] /= nv
+        doy[j] /= nv
+    ls = np.empty(2)
+    lm = np.empty(2)
+    ns = np.empty(4)
+    nm = np.empty(4)
+    dax = np.empty(n_t)
+    day = np.empty(n_t)
+    dbx = np.empty(n_t)
+    dby = np.empty(n_t)
+    darea = np.empty(n_t)
+    dpx = np.empty(n_t)
+    dpy = np.empty(n_t)
+    dls = np.empty((2, n_t))
+    dlm = np.empty((2, n_t))
+    dns = np.empty((4, n_t))
+    dnm = np.empty((4, n_t))
+    dgap = np.empty(n_t)
+    dg = np.zeros((4, n_t))
+    for t in range(nv):
+        u = (t + 1) % nv
+        ax = poly[t, 0] - ox
+        ay = poly[t, 1] - oy
+        bx = poly[u, 0] - ox
+        by = poly[u, 1] - oy
+        area = 0.5 * _cross2(ax, ay, bx, by)
+        for j in range(n_t):
+            dax[j] = dpoly[t, 0, j] - dox[j]
+            day[j] = dpoly[t, 1, j] - doy[j]
+            dbx[j] = dpoly[u, 0, j] - dox[j]
+            dby[j] = dpoly[u, 1, j] - doy[j]
+            darea[j] = 0.5 * (dax[j] * by + ax * dby[j] - day[j] * bx - ay * dbx[j])
+        for q in range(TRI_RULE.shape[0]):
+            r1 = TRI_RULE[q, 1]
+            r2 = TRI_RULE[q, 2]
+            px = ox + r1 * ax + r2 * bx
+            py = oy + r1 * ay + r2 * by
+            if not _inverse_bilinear(s, px, py, ls):
+                return STATUS_NO_INVERSE, 0
+            if not _inverse_bilinear(m, px, py, lm):
+                return STATUS_NO_INVERSE, 0
+            _shape(ls[0], ls[1], ns)
+            _shape(lm[0], lm[1], nm)
+            gap = 0.0
+            for i in range(4):
+                gap += nm[i] * hm[i] - ns[i] * hs[i]
+            w = TRI_RULE[q, 3] * area
+            for a in range(4):
+                wa = w * ns[a]
+                g[a] += wa * gap
+                for b in range(4):
+                    dmat[a, b] += wa * ns[b]
+                    mmat[a, b] += wa * nm[b]
+            # tangents of the Gauss point, its back-projections, shape functions and gap
+            for j in range(n_t):
+                dpx[j] = dox[j] + r1 * dax[j] + r2 * dbx[j]
+                dpy[j] = doy[j] + r1 * day[j] + r2 * dby[j]
+            _xi_tangent(s, ls[0], ls[1], dpx, dpy, 0, dls)
+            _xi_tangent(m, lm[0], lm[1], dpx, dpy, 8, dlm)
+            _shape_tangent(ls[0], ls[1], dls, dns)
+            _shape_tangent(lm[0], lm[1], dlm, dnm)
+            for j in range(n_t):
+                acc = 0.0
+                for i in range(4):
+                    acc += dnm[i, j] * hm[i] - dns[i, j] * hs[i]
+                dgap[j] = acc
+            wq = TRI_RULE[q, 3]
+            for a in range(4):
+                c0 = wq * ns[a] * gap
+                c1 = w * gap
+                c2 = w * ns[a]
+                for j in range(n_t):
+                    dg[a, j] += c0 * darea[j] + c1 * dns[a, j] + c2 * dgap[j]
+    # chain rule to the pair coordinates, the heights through D and M
+    jac = np.empty((24, 24))
+    plane_jacobian(xy, jac)
+    for a in range(4):
+        for c in range(24):
+            acc = 0.0
+            for r in range(n_t):
+                acc += dg[a, r] * jac[r, c]
+            for i in range(4):
+                acc += mmat[a, i] * jac[20 + i, c] - dmat[a, i] * jac[16 + i, c]
+            grad[a, c] = acc
+    return STATUS_OK, nv
+
+
+__all__ = ["N_PLANE", "PLANE_STEP", "plane_jacobian", "segment_pair_gradient"]
