@@ -424,21 +424,21 @@ def test_tori_resumed_in_contact_repeat_the_run_bit_for_bit(tmp_path: Path) -> N
     taken: list[int] = []
 
     def copy_mid_run(p: Progress) -> None:
-        if p.step == 129 and not taken:  # checkpoint of step 128 (in contact) on disk
+        if p.step == 121 and not taken:  # checkpoint of step 120 (in contact) on disk
             shutil.copytree(a, b)
             taken.append(p.step)
 
     res_a = simulate(scenario, a, copy_mid_run, checkpoint_every=4)
     assert res_a.completed and taken
     ck = read_checkpoint(b)
-    assert ck.state.step == 128
+    assert ck.state.step == 120
     assert ck.state.contact_active is not None and ck.state.contact_active.any()
     assert ck.reuse_factorisation is not None and len(ck.reuse_factorisation) == 3
     assert ck.reuse_rows is not None and ck.reuse_rows.any()  # a matrix with contact rows
     assert ck.contact_memory[0]["hessian_keys"].size > 0
     res_b = resume(b)
     assert res_b.completed, res_b.message
-    assert (res_a.history["active_contacts"][129:] > 0).sum() >= 5  # contact goes on after it
+    assert (res_a.history["active_contacts"][121:] > 0).sum() >= 5  # contact goes on after it
     assert _rows(a / "history.csv") == _rows(b / "history.csv")
     for name in res_a.history:
         assert np.array_equal(res_a.history[name], res_b.history[name], equal_nan=True)

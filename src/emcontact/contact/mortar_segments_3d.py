@@ -9,8 +9,10 @@ For a pair with nonmortar nodes :math:`x_1 \dots x_4` and mortar nodes :math:`y_
    :math:`t_1 \propto (I - n_0 n_0^T)(x_2 - x_1 + x_3 - x_4)`, :math:`t_2 = n_0\times t_1`;
 2. **projects** both faces onto it along :math:`n_0`:
    :math:`s_i = ((x_i - c)\cdot t_1, (x_i - c)\cdot t_2)` and likewise :math:`m_i` for the
-   :math:`y_i`. A mortar face is used only when it faces the nonmortar one,
-   :math:`\hat n_m\cdot n_0 < -` :data:`FACING_MIN`;
+   :math:`y_i`. A mortar face is used only when it faces the nonmortar one: with the cosine
+   :math:`c = -\hat n_m\cdot n_0` of the mortar face's centre normal, the pair's integrals are
+   weighted by :math:`\omega(c)` (:func:`facing_weight`), which is 0 up to :data:`FACING_MIN`,
+   1 from :data:`FACING_FULL` on and a C1 smoothstep in between;
 3. **clips** the projected mortar quad against the projected nonmortar quad (Sutherland–Hodgman;
    the nonmortar polygon must be convex, which is checked; a mortar face whose projection is
    not a convex quad is seen edge-on and contributes nothing). A clip polygon whose area is below
@@ -54,9 +56,17 @@ SLIVER_3D = 1e-8
 """Clip polygons smaller than this fraction of the nonmortar face's projected area are dropped."""
 
 FACING_MIN = 0.1
-"""A mortar face takes part only if its unit normal n_m has n_m . n0 < -FACING_MIN (it faces the
-nonmortar face at less than about 84 degrees from head-on); faces seen nearly edge-on cannot
+"""A mortar face takes part only if its unit normal n_m has c = -n_m . n0 > FACING_MIN (it faces
+the nonmortar face at less than about 84 degrees from head-on); faces seen nearly edge-on cannot
 be projected reliably and carry no contact."""
+
+FACING_FULL = 0.3
+"""From this cosine on (about 73 degrees from head-on) a pair counts fully; between FACING_MIN and
+FACING_FULL its integrals fade in smoothly (:func:`facing_weight`). A hard cut at FACING_MIN would
+make the weighted gaps jump where a steep mortar face crosses it, by its projected area times
+its distance from the nonmortar face: on coarse curved surfaces (the ``tori`` with 26 x 10
+cells) the rows of such a face then jumped by about 150 between two Newton iterates, which
+cycled without converging."""
 
 STATUS_OK = 0
 """The pair was evaluated (its contribution may be zero)."""
@@ -295,6 +305,39 @@ def project_pair(xy, fr, s, m, hs, hm):  # type: ignore[no-untyped-def]
 
 
 @numba.njit(cache=True)
+def facing_weight(c):  # type: ignore[no-untyped-def]
+    r"""Weight :math:`\omega(c)` of a pair whose mortar face is at cosine c to the nonmortar one.
+
+    0 for :math:`c \le` :data:`FACING_MIN`, 1 for :math:`c \ge` :data:`FACING_FULL`, and
+    :math:`\omega = \tau^2 (3 - 2\tau)` with :math:`\tau = (c - c_0)/(c_1 - c_0)` in between
+    (continuous with its first derivative). Branches on the real part (complex step).
+    """
+    if c.real <= FACING_MIN:
+        return 0.0 * c
+    if c.real >= FACING_FULL:
+        return 1.0 + 0.0 * c
+    tau = (c - FACING_MIN) / (FACING_FULL - FACING_MIN)
+    return tau * tau * (3.0 - 2.0 * tau)
+
+
+@numba.njit(cache=True)
+def facing_cosine(xy, n0):  # type: ignore[no-untyped-def]
+    """Cosine c = -n_m . n0 of the mortar face's unit centre normal n_m (0 for a degenerate face).
+
+    *Shapes:* xy ``(8, 3)`` (the mortar nodes are rows 4-7), n0 ``(3,)``.
+    """
+    e1 = xy[6] - xy[4]
+    e2 = xy[7] - xy[5]
+    nmx = e1[1] * e2[2] - e1[2] * e2[1]
+    nmy = e1[2] * e2[0] - e1[0] * e2[2]
+    nmz = e1[0] * e2[1] - e1[1] * e2[0]
+    nn = nmx * nmx + nmy * nmy + nmz * nmz
+    if nn.real == 0.0:
+        return 0.0 * nn
+    return -(nmx * n0[0] + nmy * n0[1] + nmz * n0[2]) / np.sqrt(nn)
+
+
+@numba.njit(cache=True)
 def prepare_pair(xy, s, m, hs, hm, sub):  # type: ignore[no-untyped-def]
     """Steps 1-2 of the segmentation and the convexity checks of step 3.
 
@@ -302,32 +345,36 @@ def prepare_pair(xy, s, m, hs, hm, sub):  # type: ignore[no-untyped-def]
     quad reversed to counter-clockwise order (*shape* ``(4, 2)``).
 
     Returns:
-        ``(status, go)``: ``go`` is False when the pair contributes nothing (not facing, or the
-        mortar face seen edge-on; status OK) or cannot be segmented (status NONCONVEX).
+        ``(status, go, weight)``: ``go`` is False when the pair contributes nothing (not facing,
+        or the mortar face seen edge-on; status OK) or cannot be segmented (status NONCONVEX);
+        ``weight`` is the pair's :func:`facing_weight` (same dtype as ``xy``).
     """
-    x = xy[:4]
-    y = xy[4:]
-    fr = pair_frame(x)
-    # facing test with the mortar face's centre normal
-    e1 = y[2] - y[0]
-    e2 = y[3] - y[1]
-    nmx = e1[1] * e2[2] - e1[2] * e2[1]
-    nmy = e1[2] * e2[0] - e1[0] * e2[2]
-    nmz = e1[0] * e2[1] - e1[1] * e2[0]
-    facing = nmx * fr[3, 0] + nmy * fr[3, 1] + nmz * fr[3, 2]
-    nm_len = np.sqrt(nmx.real * nmx.real + nmy.real * nmy.real + nmz.real * nmz.real)
-    if facing.real >= -FACING_MIN * nm_len:
-        return STATUS_OK, False
+    fr = pair_frame(xy[:4])
+    weight = facing_weight(facing_cosine(xy, fr[3]))
+    if weight.real == 0.0:
+        return STATUS_OK, False, weight
     project_pair(xy, fr, s, m, hs, hm)
     if not _convex_ccw(s):
-        return STATUS_NONCONVEX, False
+        return STATUS_NONCONVEX, False, weight
     # the mortar quad is clockwise seen along n0: reverse it for the clipper
     for i in range(4):
         sub[i, 0] = m[3 - i, 0]
         sub[i, 1] = m[3 - i, 1]
     if not _convex_ccw(sub):
-        return STATUS_OK, False  # seen edge-on from the nonmortar plane: no contact pair
-    return STATUS_OK, True
+        return STATUS_OK, False, weight  # seen edge-on from the nonmortar plane: no contact pair
+    return STATUS_OK, True, weight
+
+
+@numba.njit(cache=True)
+def scale_pair(weight, g, dmat, mmat):  # type: ignore[no-untyped-def]
+    """Multiply a pair's integrals by its facing weight (nothing to do at weight 1)."""
+    if weight.real == 1.0:
+        return
+    for a in range(4):
+        g[a] = g[a] * weight
+        for b in range(4):
+            dmat[a, b] = dmat[a, b] * weight
+            mmat[a, b] = mmat[a, b] * weight
 
 
 @numba.njit(cache=True)
@@ -355,7 +402,7 @@ def segment_pair(xy, g, dmat, mmat, poly):  # type: ignore[no-untyped-def]
     hs = np.empty(4, dtype=xy.dtype)
     hm = np.empty(4, dtype=xy.dtype)
     sub = np.empty((4, 2), dtype=xy.dtype)
-    status, go = prepare_pair(xy, s, m, hs, hm, sub)
+    status, go, weight = prepare_pair(xy, s, m, hs, hm, sub)
     if not go:
         return status, 0
     area_s = _polygon_area(s, 4)
@@ -404,6 +451,7 @@ def segment_pair(xy, g, dmat, mmat, poly):  # type: ignore[no-untyped-def]
                 for b in range(4):
                     dmat[a, b] += wa * ns[b]
                     mmat[a, b] += wa * nm[b]
+    scale_pair(weight, g, dmat, mmat)
     return STATUS_OK, nv
 
 
@@ -422,11 +470,12 @@ def clip_polygon_area(xy: FloatArray) -> tuple[int, float]:
     m = np.empty((4, 4))
     poly = np.empty((MAX_POLY, 2))
     status, nv = segment_pair(a, g, d, m, poly)
-    return int(status), float(d.sum()) if nv else 0.0
+    return int(status), float(_polygon_area(poly, nv)) if nv else 0.0
 
 
 __all__ = [
     "CLIP_TOL",
+    "FACING_FULL",
     "FACING_MIN",
     "MAX_POLY",
     "SLIVER_3D",
@@ -435,8 +484,11 @@ __all__ = [
     "STATUS_OK",
     "TRI_RULE",
     "clip_polygon_area",
+    "facing_cosine",
+    "facing_weight",
     "pair_frame",
     "prepare_pair",
     "project_pair",
+    "scale_pair",
     "segment_pair",
 ]

@@ -26,6 +26,11 @@ tangent per in-plane coordinate (16 of them, :data:`N_PLANE`):
 * the fan triangle areas, the Gauss points, the shape functions and the gap follow by the
   product rule.
 
+A pair whose mortar face is steep carries its facing weight :math:`\omega`
+(:func:`~emcontact.contact.mortar_segments_3d.facing_weight`), whose gradient comes from the
+complex step of the weight alone: :math:`\nabla(\omega\tilde g_A) = \omega\nabla\tilde g_A +
+\tilde g_A\nabla\omega`.
+
 The chain rule to the pair coordinates uses :math:`\partial(s, m, h_s, h_m)/\partial q`: for the
 mortar nodes it is the frame :math:`(t_1, t_2, n_0)` itself; for the nonmortar nodes, which
 move the frame, it is taken by the complex step (:data:`PLANE_STEP`) on the projection alone,
@@ -55,13 +60,17 @@ from emcontact.contact.mortar_segments_3d import (
     STATUS_NONCONVEX,
     STATUS_OK,
     TRI_RULE,
+    _clip,
     _cross2,
     _inverse_bilinear,
     _polygon_area,
     _shape,
+    facing_cosine,
+    facing_weight,
     pair_frame,
     prepare_pair,
     project_pair,
+    scale_pair,
 )
 
 N_PLANE = 16
@@ -259,6 +268,22 @@ def plane_jacobian(xy, jac):  # type: ignore[no-untyped-def]
 
 
 @numba.njit(cache=True)
+def weight_gradient(xy, out):  # type: ignore[no-untyped-def]
+    """Gradient of the pair's facing weight with respect to its 24 coordinates (complex step).
+
+    *Shapes:* xy ``(8, 3)`` (real), out ``(24,)``.
+    """
+    xc = np.empty((8, 3), dtype=np.complex128)
+    for c in range(24):
+        for a in range(8):
+            for d in range(3):
+                xc[a, d] = xy[a, d]
+        xc[c // 3, c % 3] += 1j * PLANE_STEP
+        fr = pair_frame(xc[:4])
+        out[c] = facing_weight(facing_cosine(xc, fr[3])).imag / PLANE_STEP
+
+
+@numba.njit(cache=True)
 def segment_pair_gradient(xy, g, dmat, mmat, grad):  # type: ignore[no-untyped-def]
     r"""Weighted gaps, mortar integrals and the exact gradient of the weighted gaps of one pair.
 
@@ -286,10 +311,18 @@ def segment_pair_gradient(xy, g, dmat, mmat, grad):  # type: ignore[no-untyped-d
     hs = np.empty(4)
     hm = np.empty(4)
     sub = np.empty((4, 2))
-    status, go = prepare_pair(xy, s, m, hs, hm, sub)
+    status, go, weight = prepare_pair(xy, s, m, hs, hm, sub)
     if not go:
         return status, 0
     area_s = _polygon_area(s, 4)
+    poly = np.empty((MAX_POLY, 2))
+    work = np.empty((MAX_POLY, 2))
+    # most candidate pairs do not overlap: find out with the plain clipper first
+    nv = _clip(sub, 4, s, work, poly)
+    if nv < 0:
+        return STATUS_NONCONVEX, 0
+    if nv < 3 or _polygon_area(poly, nv) <= SLIVER_3D * area_s:
+        return STATUS_OK, 0
     # unit tangents of the corners: s_i at 2 i + k; sub_i = m_{3 - i} at 8 + 2 (3 - i) + k
     dclip = np.zeros((4, 2, n_t))
     dsub = np.zeros((4, 2, n_t))
@@ -297,17 +330,9 @@ def segment_pair_gradient(xy, g, dmat, mmat, grad):  # type: ignore[no-untyped-d
         for k in range(2):
             dclip[i, k, 2 * i + k] = 1.0
             dsub[i, k, 8 + 2 * (3 - i) + k] = 1.0
-    poly = np.empty((MAX_POLY, 2))
-    work = np.empty((MAX_POLY, 2))
     dpoly = np.empty((MAX_POLY, 2, n_t))
     dwork = np.empty((MAX_POLY, 2, n_t))
-    nv = _clip_tangent(sub, dsub, 4, s, dclip, work, dwork, poly, dpoly)
-    if nv < 0:
-        return STATUS_NONCONVEX, 0
-    if nv < 3:
-        return STATUS_OK, 0
-    if _polygon_area(poly, nv) <= SLIVER_3D * area_s:
-        return STATUS_OK, 0
+    nv = _clip_tangent(sub, dsub, 4, s, dclip, work, dwork, poly, dpoly)  # the same polygon
     ox = 0.0
     oy = 0.0
     dox = np.zeros(n_t)
@@ -405,7 +430,14 @@ def segment_pair_gradient(xy, g, dmat, mmat, grad):  # type: ignore[no-untyped-d
             for i in range(4):
                 acc += mmat[a, i] * jac[20 + i, c] - dmat[a, i] * jac[16 + i, c]
             grad[a, c] = acc
+    if weight != 1.0:  # a steep mortar face: d(w g) = w dg + g dw
+        dw = np.empty(24)
+        weight_gradient(xy, dw)
+        for a in range(4):
+            for c in range(24):
+                grad[a, c] = weight * grad[a, c] + g[a] * dw[c]
+        scale_pair(weight, g, dmat, mmat)
     return STATUS_OK, nv
 
 
-__all__ = ["N_PLANE", "PLANE_STEP", "plane_jacobian", "segment_pair_gradient"]
+__all__ = ["N_PLANE", "PLANE_STEP", "plane_jacobian", "segment_pair_gradient", "weight_gradient"]

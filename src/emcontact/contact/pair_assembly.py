@@ -58,10 +58,16 @@ def square_triplets(blocks: FloatArray, dofs: IntArray, n_dofs: int) -> Triplets
 
 
 def rows_sum(values: FloatArray, pair_rows: IntArray, n_rows: int) -> FloatArray:
-    """Sum per-pair contributions ``(n_pairs, r)`` into ``(n_rows,)``."""
-    out = np.zeros(n_rows)
-    np.add.at(out, pair_rows.ravel(), values.ravel())
-    return out
+    """Sum per-pair contributions ``(n_pairs, r)`` into ``(n_rows,)``.
+
+    ``pair_rows`` (*shape* ``(n_pairs, r)``) holds row indices in ``[0, n_rows)``. The sums are
+    taken in the order of the pairs (as an unbuffered ``np.add.at`` would), by ``np.bincount``.
+    """
+    idx = np.asarray(pair_rows).ravel()
+    if idx.size == 0:
+        return np.zeros(n_rows)
+    out = np.bincount(idx, weights=np.asarray(values, dtype=np.float64).ravel(), minlength=n_rows)
+    return np.asarray(out, dtype=np.float64)
 
 
 __all__ = [

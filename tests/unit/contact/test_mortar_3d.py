@@ -21,12 +21,15 @@ from emcontact.contact.mortar_gap_3d import (
     segmentation_polygons_3d,
 )
 from emcontact.contact.mortar_segments_3d import (
+    FACING_FULL,
+    FACING_MIN,
     MAX_POLY,
     SLIVER_3D,
     STATUS_NONCONVEX,
     STATUS_OK,
     TRI_RULE,
     clip_polygon_area,
+    facing_weight,
     pair_frame,
     segment_pair,
 )
@@ -290,6 +293,49 @@ def test_mortar_not_facing_contributes_nothing(tilt: float) -> None:
     assert clip_polygon_area(_pair(SQUARE, y[::-1]).reshape(8, 3))[1] > 0.1
 
 
+def _tilted_mortar(cosine: float) -> np.ndarray:
+    """A facing mortar rectangle over the unit square, turned about the line y = 0.45, z = 0.05
+    until its normal is at the given cosine to the nonmortar normal (c = -n_m . n0)."""
+    theta = np.arccos(cosine)
+    y = _rect_mortar(0.2, 0.9, 0.1, 0.8, h=0.05)
+    dy, dz = y[:, 1] - 0.45, y[:, 2] - 0.05
+    y[:, 1] = 0.45 + dy * np.cos(theta) - dz * np.sin(theta)
+    y[:, 2] = 0.05 + dy * np.sin(theta) + dz * np.cos(theta)
+    return y
+
+
+def test_facing_weight_fades_in_smoothly() -> None:
+    assert facing_weight(FACING_MIN) == 0.0 and facing_weight(FACING_MIN - 1e-3) == 0.0
+    assert facing_weight(FACING_FULL) == 1.0 and facing_weight(1.0) == 1.0
+    mid = 0.5 * (FACING_MIN + FACING_FULL)
+    assert facing_weight(mid) == pytest.approx(0.5, abs=EXACT_TOL)
+    # C1: the one-sided slopes at both ends are zero
+    h = 1e-7
+    for c in (FACING_MIN, FACING_FULL):
+        for side in (-1.0, 1.0):
+            slope = abs(facing_weight(c + side * h) - facing_weight(c)) / h
+            assert slope <= 1e-5, (c, side, slope)
+
+
+def test_weighted_gap_is_continuous_through_the_facing_threshold() -> None:
+    # a mortar face turned from head-on towards edge-on: its weighted gaps fall to zero without
+    # a jump (a hard cut at FACING_MIN would drop them from a finite value to zero)
+    cosines = np.linspace(FACING_FULL + 0.05, FACING_MIN - 0.05, 401)
+    g = np.array([_kernel(_pair(SQUARE, _tilted_mortar(c)))[2] for c in cosines])
+    assert np.abs(g[0]).max() > 1e-3  # the steep face does carry a gap at full weight
+    assert np.array_equal(g[-1], np.zeros(4))
+    steps = np.abs(np.diff(g, axis=0)).max()
+    assert steps <= 1e-2 * np.abs(g).max(), (steps, np.abs(g).max())  # a hard cut: 0.16
+    # sum D_AB is the weight times the area of the clip polygon: all of it from FACING_FULL on,
+    # half of it in the middle of the band
+    for c, weight in ((FACING_FULL + 0.01, 1.0), (0.5 * (FACING_MIN + FACING_FULL), 0.5)):
+        q = _pair(SQUARE, _tilted_mortar(c))
+        status, nv, _, d, _, _ = _kernel(q)
+        st, area = clip_polygon_area(q.reshape(8, 3))
+        assert status == st == STATUS_OK and nv > 0 and area > 0.0
+        assert abs(d.sum() - weight * area) <= EXACT_TOL * area, (c, d.sum(), weight * area)
+
+
 def test_slivers_are_dropped() -> None:
     for width, kept in ((0.1 * SLIVER_3D, False), (100.0 * SLIVER_3D, True)):
         q = _pair(SQUARE, _rect_mortar(1.0 - width, 2.0, 0.0, 1.0, h=0.1))
@@ -446,6 +492,7 @@ def _gradient_cases() -> dict[str, np.ndarray]:
     cases["shared_edge"] = _pair(SQUARE, _rect_mortar(0.0, 0.6, 0.3, 1.4, h=0.01))
     rot = (SQUARE[:, :2] - 0.5) @ rotation(np.pi / 4).T + 0.5
     cases["rotated_45"] = _pair(SQUARE, np.column_stack([rot, np.full(4, 0.03)])[::-1])
+    cases["steep_faded"] = _pair(SQUARE, _tilted_mortar(0.5 * (FACING_MIN + FACING_FULL)))
     return {
         k: _rigid3(q, random_rotation(rng, 3), rng.normal(0.0, 3.0, 3)) for k, q in cases.items()
     }
