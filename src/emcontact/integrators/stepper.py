@@ -28,7 +28,12 @@ from numpy.typing import NDArray
 
 from emcontact._typing import BoolArray, FloatArray, IntArray
 from emcontact.assembly.internal_force import ForceMode
-from emcontact.assembly.sparsity import merge_pattern, merged_values, pattern_positions
+from emcontact.assembly.sparsity import (
+    merge_pattern,
+    merged_values,
+    pattern_positions,
+    unique_keys,
+)
 from emcontact.assembly.system import InternalForceAssembler, MatrixCombination
 from emcontact.assembly.triplets import Triplets
 from emcontact.constraints.nodal import NodalConstraint
@@ -107,7 +112,7 @@ def _csr_plan(
     in one pass (:func:`emcontact.assembly.sparsity.merge_pattern`).
     """
     x_keys = rows.astype(np.int64) * size + cols
-    x_unique, x_inverse = np.unique(x_keys, return_inverse=True)
+    x_unique, x_inverse = unique_keys(x_keys)
     u_rows = x_unique // size
     indptr, indices, k_slot, u_slot = merge_pattern(
         size, k_indptr, k_cols, u_rows, x_unique - u_rows * size
