@@ -116,6 +116,14 @@ def _check(status: IntArray) -> None:
         raise SegmentationError(bad, status[bad])
 
 
+def _checked(kernel, local: FloatArray) -> FloatArray:  # type: ignore[no-untyped-def]
+    """Run a per-pair gradient kernel and raise for the pairs it could not segment."""
+    out, status = kernel(_as_pairs(local))
+    _check(status)
+    result: FloatArray = out
+    return result
+
+
 class SegmentationError(ValueError):
     """Pairs that could not be segmented (a badly warped face, or a failed back-projection)."""
 
@@ -158,10 +166,7 @@ def mortar_weighted_gap_gradient_3d(local: FloatArray) -> FloatArray:
     Returns:
         *Shape:* ``(n_pairs, 4, 24)``.
     """
-    out, status = _gradient(_as_pairs(local))
-    _check(status)
-    result: FloatArray = out
-    return result
+    return _checked(_gradient, local)
 
 
 def mortar_weighted_gap_gradient_3d_complex_step(local: FloatArray) -> FloatArray:
@@ -176,10 +181,7 @@ def mortar_weighted_gap_gradient_3d_complex_step(local: FloatArray) -> FloatArra
     Returns:
         *Shape:* ``(n_pairs, 4, 24)``.
     """
-    out, status = _gradient_complex_step(_as_pairs(local))
-    _check(status)
-    result: FloatArray = out
-    return result
+    return _checked(_gradient_complex_step, local)
 
 
 def mortar_weighted_gap_row_hessians_3d(local: FloatArray) -> FloatArray:

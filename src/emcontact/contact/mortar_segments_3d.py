@@ -377,6 +377,33 @@ def scale_pair(weight, g, dmat, mmat):  # type: ignore[no-untyped-def]
             mmat[a, b] = mmat[a, b] * weight
 
 
+@numba.njit(cache=True, inline="always")
+def gauss_point(s, m, hs, hm, px, py, w, ls, lm, ns, nm, g, dmat, mmat):  # type: ignore[no-untyped-def]
+    """Step 5 at one Gauss point p = (px, py) of weight w (rule weight times triangle area).
+
+    Back-projects p onto both projected faces (``ls``, ``lm`` receive xi, eta), evaluates the
+    shape functions into ``ns``, ``nm`` and adds ``w N_A g``, ``w N_A N_B`` and ``w N_A N^_C``
+    to ``g``, ``dmat`` and ``mmat``. Returns ``(ok, gap)``; ok is False if a back-projection
+    failed (nothing is added then).
+    """
+    if not _inverse_bilinear(s, px, py, ls):
+        return False, 0.0 * px
+    if not _inverse_bilinear(m, px, py, lm):
+        return False, 0.0 * px
+    _shape(ls[0], ls[1], ns)
+    _shape(lm[0], lm[1], nm)
+    gap = 0.0 * px
+    for i in range(4):
+        gap += nm[i] * hm[i] - ns[i] * hs[i]
+    for a in range(4):
+        wa = w * ns[a]
+        g[a] += wa * gap
+        for b in range(4):
+            dmat[a, b] += wa * ns[b]
+            mmat[a, b] += wa * nm[b]
+    return True, gap
+
+
 @numba.njit(cache=True)
 def segment_pair(xy, g, dmat, mmat, poly):  # type: ignore[no-untyped-def]
     """Segment and integrate one pair; see the module docstring.
@@ -435,22 +462,10 @@ def segment_pair(xy, g, dmat, mmat, poly):  # type: ignore[no-untyped-def]
         for q in range(TRI_RULE.shape[0]):
             px = ox + TRI_RULE[q, 1] * ax + TRI_RULE[q, 2] * bx
             py = oy + TRI_RULE[q, 1] * ay + TRI_RULE[q, 2] * by
-            if not _inverse_bilinear(s, px, py, ls):
-                return STATUS_NO_INVERSE, 0
-            if not _inverse_bilinear(m, px, py, lm):
-                return STATUS_NO_INVERSE, 0
-            _shape(ls[0], ls[1], ns)
-            _shape(lm[0], lm[1], nm)
-            gap = 0.0 * px
-            for i in range(4):
-                gap += nm[i] * hm[i] - ns[i] * hs[i]
             w = TRI_RULE[q, 3] * area
-            for a in range(4):
-                wa = w * ns[a]
-                g[a] += wa * gap
-                for b in range(4):
-                    dmat[a, b] += wa * ns[b]
-                    mmat[a, b] += wa * nm[b]
+            ok, _ = gauss_point(s, m, hs, hm, px, py, w, ls, lm, ns, nm, g, dmat, mmat)
+            if not ok:
+                return STATUS_NO_INVERSE, 0
     scale_pair(weight, g, dmat, mmat)
     return STATUS_OK, nv
 
@@ -486,6 +501,7 @@ __all__ = [
     "clip_polygon_area",
     "facing_cosine",
     "facing_weight",
+    "gauss_point",
     "pair_frame",
     "prepare_pair",
     "project_pair",

@@ -62,11 +62,10 @@ from emcontact.contact.mortar_segments_3d import (
     TRI_RULE,
     _clip,
     _cross2,
-    _inverse_bilinear,
     _polygon_area,
-    _shape,
     facing_cosine,
     facing_weight,
+    gauss_point,
     pair_frame,
     prepare_pair,
     project_pair,
@@ -383,22 +382,10 @@ def segment_pair_gradient(xy, g, dmat, mmat, grad):  # type: ignore[no-untyped-d
             r2 = TRI_RULE[q, 2]
             px = ox + r1 * ax + r2 * bx
             py = oy + r1 * ay + r2 * by
-            if not _inverse_bilinear(s, px, py, ls):
-                return STATUS_NO_INVERSE, 0
-            if not _inverse_bilinear(m, px, py, lm):
-                return STATUS_NO_INVERSE, 0
-            _shape(ls[0], ls[1], ns)
-            _shape(lm[0], lm[1], nm)
-            gap = 0.0
-            for i in range(4):
-                gap += nm[i] * hm[i] - ns[i] * hs[i]
             w = TRI_RULE[q, 3] * area
-            for a in range(4):
-                wa = w * ns[a]
-                g[a] += wa * gap
-                for b in range(4):
-                    dmat[a, b] += wa * ns[b]
-                    mmat[a, b] += wa * nm[b]
+            ok, gap = gauss_point(s, m, hs, hm, px, py, w, ls, lm, ns, nm, g, dmat, mmat)
+            if not ok:
+                return STATUS_NO_INVERSE, 0
             # tangents of the Gauss point, its back-projections, shape functions and gap
             for j in range(n_t):
                 dpx[j] = dox[j] + r1 * dax[j] + r2 * dbx[j]
