@@ -47,11 +47,12 @@ SLIVER = WeightedGapRows.SLIVER
 
 HESSIAN_REUSE_STEPS = 30
 """The second derivatives of a pair (for the Newton matrices only) are computed again after
-this many steps; until then those of the step they were computed in are used. They cost about
-24 x 48 segmentations per pair (differences of complex-step gradients), and a persistent
-contact keeps most pairs from one step to the next. Measured on 8 steps of the ``tori`` contact
-phase (t = 2.02, about 33 active rows): 5.3 s for them with 10 steps, 1.1 s with 30, the same
-113 Newton iterations."""
+this many steps; until then those of the step they were computed in are used. They cost 48
+gradient evaluations per pair (differences of the exact gradients, about 1.4 ms per pair), and a
+persistent contact keeps most pairs from one step to the next. Measured on 8 steps of the
+``tori`` contact phase (t = 2.02, about 33 active rows), with the complex-step gradients of the
+time (ten times slower): 5.3 s for them with 10 steps, 1.1 s with 30, the same 113 Newton
+iterations."""
 
 
 def face_areas(x: FloatArray, faces: IntArray) -> FloatArray:
