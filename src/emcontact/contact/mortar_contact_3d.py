@@ -306,6 +306,9 @@ class MortarContact3D(WeightedGapRows):
     def weights(self, q: FloatArray) -> FloatArray:
         """D_A = sum_B D_AB: the overlap-weighted area of each row. *Shape:* ``(n_rows,)``.
 
+        Each pair's part carries its facing weight, so a row whose only overlap is with steep
+        mortar faces has a small D_A and, below the sliver bound, is not enforced.
+
         Kept for the last two configurations (see :meth:`_evaluated`).
         """
         if not self.has_pairs:

@@ -141,8 +141,9 @@ def mortar_pairs_3d(local: FloatArray) -> tuple[FloatArray, FloatArray, FloatArr
 
     Returns:
         ``(g, D, M)``: :math:`\tilde g_A` (*shape* ``(n_pairs, 4)``),
-        :math:`D_{AB} = \int N_A N_B` and :math:`M_{AC} = \int N_A \hat N_C`
-        (*shape* ``(n_pairs, 4, 4)`` each).
+        :math:`D_{AB} = \omega\int N_A N_B` and :math:`M_{AC} = \omega\int N_A \hat N_C`
+        (*shape* ``(n_pairs, 4, 4)`` each), all three times the pair's facing weight
+        :math:`\omega` (:func:`~emcontact.contact.mortar_segments_3d.facing_weight`).
 
     Raises:
         SegmentationError: For pairs whose nonmortar face is too warped to segment.

@@ -40,9 +40,9 @@ Every branch decision (facing, convexity, the clipper's inside tests, the sliver
 stopping) is made on the real values with the arithmetic of the value kernel, so the values
 computed alongside equal those of :func:`~emcontact.contact.mortar_segments_3d.segment_pair` bit
 for bit and the derivatives are those of the segmentation topology of :math:`q`. The complex-step
-gradient of the whole segmentation (:func:`~emcontact.contact.mortar_gap_3d.
-mortar_weighted_gap_gradient_3d_complex_step`) is the reference these derivatives are tested
-against.
+gradient of the whole segmentation
+(:func:`~emcontact.contact.mortar_gap_3d.mortar_weighted_gap_gradient_3d_complex_step`) is the
+reference these derivatives are tested against.
 """
 
 from __future__ import annotations
@@ -288,10 +288,10 @@ def segment_pair_gradient(xy, g, dmat, mmat, grad):  # type: ignore[no-untyped-d
 
     Args:
         xy: Nonmortar then mortar node coordinates (real). *Shape:* ``(8, 3)``.
-        g: Output :math:`	ilde g_A`. *Shape:* ``(4,)``.
+        g: Output :math:`\tilde g_A`. *Shape:* ``(4,)``.
         dmat: Output :math:`D_{AB}`. *Shape:* ``(4, 4)``.
         mmat: Output :math:`M_{AC}`. *Shape:* ``(4, 4)``.
-        grad: Output :math:`\partial	ilde g_A/\partial q_j`, node-major. *Shape:* ``(4, 24)``.
+        grad: Output :math:`\partial\tilde g_A/\partial q_j`, node-major. *Shape:* ``(4, 24)``.
 
     Returns:
         ``(status, n_vertices)`` as :func:`~emcontact.contact.mortar_segments_3d.segment_pair`;

@@ -66,6 +66,8 @@ def rows_sum(values: FloatArray, pair_rows: IntArray, n_rows: int) -> FloatArray
     idx = np.asarray(pair_rows).ravel()
     if idx.size == 0:
         return np.zeros(n_rows)
+    if idx.min() < 0 or idx.max() >= n_rows:
+        raise IndexError(f"row indices must lie in [0, {n_rows}), got {idx.min()} .. {idx.max()}")
     out = np.bincount(idx, weights=np.asarray(values, dtype=np.float64).ravel(), minlength=n_rows)
     return np.asarray(out, dtype=np.float64)
 
