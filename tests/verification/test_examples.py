@@ -40,7 +40,7 @@ COARSE: dict[str, tuple[str, ...]] = {
     "patch_test": (),
     # through the first contacts (from t ~ 6.3) instead of to t = 20
     "rings": ("simulation.end_time=8", "simulation.output_every=0"),
-    # 16 x 8 x 1 cells per torus instead of 104 x 30 x 1, through the first impact (t ~ 1.29)
+    # 16 x 8 x 1 cells per torus instead of 104 x 30 x 1, through the first impact (t ~ 1.27)
     "tori": (*_TORI_CELLS, "simulation.end_time=1.35", "simulation.output_every=0"),
     "tori_free_flight": _TORI_CELLS,
 }
