@@ -21,7 +21,13 @@ import numba
 import numpy as np
 
 from emcontact._typing import FloatArray, IntArray
-from emcontact.contact.mortar_segments_3d import MAX_POLY, STATUS_OK, pair_frame, segment_pair
+from emcontact.contact.mortar_segments_3d import (
+    MAX_POLY,
+    STATUS_OK,
+    complex_perturbed,
+    pair_frame,
+    segment_pair,
+)
 from emcontact.contact.mortar_tangents_3d import segment_pair_gradient
 
 COMPLEX_STEP = 1e-170
@@ -83,9 +89,7 @@ def _gradient_complex_step(local):  # type: ignore[no-untyped-def]
         d = np.empty((4, 4), dtype=np.complex128)
         m = np.empty((4, 4), dtype=np.complex128)
         poly = np.empty((MAX_POLY, 2), dtype=np.complex128)
-        for k in range(24):
-            xy[k // 3, k % 3] = local[p, k]
-        xy[j // 3, j % 3] += 1j * COMPLEX_STEP
+        complex_perturbed(local[p].reshape(8, 3), j, COMPLEX_STEP, xy)
         st, _ = segment_pair(xy, g, d, m, poly)
         if st != STATUS_OK:
             status[p] = st

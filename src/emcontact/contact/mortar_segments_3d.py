@@ -377,6 +377,71 @@ def scale_pair(weight, g, dmat, mmat):  # type: ignore[no-untyped-def]
             mmat[a, b] = mmat[a, b] * weight
 
 
+@numba.njit(cache=True)
+def clear_pair(g, dmat, mmat):  # type: ignore[no-untyped-def]
+    """Zero a pair's outputs g ``(4,)``, D and M ``(4, 4)``."""
+    for a in range(4):
+        g[a] = 0.0
+        for b in range(4):
+            dmat[a, b] = 0.0
+            mmat[a, b] = 0.0
+
+
+@numba.njit(cache=True)
+def clip_pair(s, sub, work, poly):  # type: ignore[no-untyped-def]
+    """Step 3: clip the projected mortar quad ``sub`` by the nonmortar quad ``s``, into ``poly``.
+
+    Returns ``(status, n_vertices)``; the count is 0 when the polygon is empty or a sliver
+    (area at most :data:`SLIVER_3D` of the nonmortar face's), status NONCONVEX on an overflow.
+    *Shapes:* s, sub ``(4, 2)``; work, poly ``(MAX_POLY, 2)``.
+    """
+    nv = _clip(sub, 4, s, work, poly)
+    if nv < 0:
+        return STATUS_NONCONVEX, 0
+    if nv < 3:
+        return STATUS_OK, 0
+    if _polygon_area(poly, nv).real <= SLIVER_3D * _polygon_area(s, 4).real:
+        return STATUS_OK, 0
+    return STATUS_OK, nv
+
+
+@numba.njit(cache=True, inline="always")
+def fan_centre(poly, nv):  # type: ignore[no-untyped-def]
+    """Vertex average (ox, oy) of the clip polygon, the apex of the fan triangulation."""
+    ox = 0.0 * poly[0, 0]
+    oy = 0.0 * poly[0, 0]
+    for i in range(nv):
+        ox += poly[i, 0]
+        oy += poly[i, 1]
+    return ox / nv, oy / nv
+
+
+@numba.njit(cache=True, inline="always")
+def fan_triangle(poly, nv, t, ox, oy):  # type: ignore[no-untyped-def]
+    """Edge vectors a, b (from the apex to vertices t and t + 1) and area of fan triangle t.
+
+    Returns ``(ax, ay, bx, by, area)``.
+    """
+    u = (t + 1) % nv
+    ax = poly[t, 0] - ox
+    ay = poly[t, 1] - oy
+    bx = poly[u, 0] - ox
+    by = poly[u, 1] - oy
+    return ax, ay, bx, by, 0.5 * _cross2(ax, ay, bx, by)
+
+
+@numba.njit(cache=True)
+def complex_perturbed(xy, c, h, out):  # type: ignore[no-untyped-def]
+    """Write xy + i h e_c into the complex array ``out`` (complex-step derivatives).
+
+    *Shapes:* xy and out ``(8, 3)``; c indexes the 24 coordinates node-major.
+    """
+    for a in range(8):
+        for d in range(3):
+            out[a, d] = xy[a, d]
+    out[c // 3, c % 3] += 1j * h
+
+
 @numba.njit(cache=True, inline="always")
 def gauss_point(s, m, hs, hm, px, py, w, ls, lm, ns, nm, g, dmat, mmat):  # type: ignore[no-untyped-def]
     """Step 5 at one Gauss point p = (px, py) of weight w (rule weight times triangle area).
@@ -419,11 +484,7 @@ def segment_pair(xy, g, dmat, mmat, poly):  # type: ignore[no-untyped-def]
         ``(status, n_vertices)``: a ``STATUS_*`` code and the vertex count of the clip polygon
         (0 when the pair contributes nothing). The outputs are zeroed first.
     """
-    for a in range(4):
-        g[a] = 0.0
-        for b in range(4):
-            dmat[a, b] = 0.0
-            mmat[a, b] = 0.0
+    clear_pair(g, dmat, mmat)
     s = np.empty((4, 2), dtype=xy.dtype)
     m = np.empty((4, 2), dtype=xy.dtype)
     hs = np.empty(4, dtype=xy.dtype)
@@ -432,33 +493,17 @@ def segment_pair(xy, g, dmat, mmat, poly):  # type: ignore[no-untyped-def]
     status, go, weight = prepare_pair(xy, s, m, hs, hm, sub)
     if not go:
         return status, 0
-    area_s = _polygon_area(s, 4)
     work = np.empty((MAX_POLY, 2), dtype=xy.dtype)
-    nv = _clip(sub, 4, s, work, poly)
-    if nv < 0:
-        return STATUS_NONCONVEX, 0
-    if nv < 3:
-        return STATUS_OK, 0
-    if _polygon_area(poly, nv).real <= SLIVER_3D * area_s.real:
-        return STATUS_OK, 0
-    ox = 0.0 * poly[0, 0]
-    oy = 0.0 * poly[0, 0]
-    for i in range(nv):
-        ox += poly[i, 0]
-        oy += poly[i, 1]
-    ox = ox / nv
-    oy = oy / nv
+    status, nv = clip_pair(s, sub, work, poly)
+    if nv == 0:
+        return status, 0
+    ox, oy = fan_centre(poly, nv)
     ls = np.empty(2, dtype=xy.dtype)
     lm = np.empty(2, dtype=xy.dtype)
     ns = np.empty(4, dtype=xy.dtype)
     nm = np.empty(4, dtype=xy.dtype)
     for t in range(nv):
-        u = (t + 1) % nv
-        ax = poly[t, 0] - ox
-        ay = poly[t, 1] - oy
-        bx = poly[u, 0] - ox
-        by = poly[u, 1] - oy
-        area = 0.5 * _cross2(ax, ay, bx, by)
+        ax, ay, bx, by, area = fan_triangle(poly, nv, t, ox, oy)
         for q in range(TRI_RULE.shape[0]):
             px = ox + TRI_RULE[q, 1] * ax + TRI_RULE[q, 2] * bx
             py = oy + TRI_RULE[q, 1] * ay + TRI_RULE[q, 2] * by
@@ -498,9 +543,14 @@ __all__ = [
     "STATUS_NO_INVERSE",
     "STATUS_OK",
     "TRI_RULE",
+    "clear_pair",
+    "clip_pair",
     "clip_polygon_area",
+    "complex_perturbed",
     "facing_cosine",
     "facing_weight",
+    "fan_centre",
+    "fan_triangle",
     "gauss_point",
     "pair_frame",
     "prepare_pair",

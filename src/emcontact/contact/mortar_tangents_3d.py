@@ -55,16 +55,17 @@ from emcontact.contact.mortar_segments_3d import (
     _XI,
     CLIP_TOL,
     MAX_POLY,
-    SLIVER_3D,
     STATUS_NO_INVERSE,
-    STATUS_NONCONVEX,
     STATUS_OK,
     TRI_RULE,
-    _clip,
     _cross2,
-    _polygon_area,
+    clear_pair,
+    clip_pair,
+    complex_perturbed,
     facing_cosine,
     facing_weight,
+    fan_centre,
+    fan_triangle,
     gauss_point,
     pair_frame,
     prepare_pair,
@@ -117,6 +118,16 @@ def _crossing(work, dwork, i_p, i_c, dp, dc, tp, tc, out, dout, n):  # type: ign
         dout[n, 1, j] = d1 + dt * (cy - py) + t * (dwork[i_c, 1, j] - d1)
 
 
+@numba.njit(cache=True, inline="always")
+def _copy_vertices(src, dsrc, n, dst, ddst):  # type: ignore[no-untyped-def]
+    """Copy the first n vertices (n x 2) and their tangents (n x 2 x N)."""
+    for i in range(n):
+        for k in range(2):
+            dst[i, k] = src[i, k]
+            for j in range(dsrc.shape[2]):
+                ddst[i, k, j] = dsrc[i, k, j]
+
+
 @numba.njit(cache=True)
 def _clip_tangent(subject, dsub, n_sub, clip, dclip, work, dwork, out, dout):  # type: ignore[no-untyped-def]
     """The clipper of the value kernel (same decisions, same arithmetic) with tangents.
@@ -129,21 +140,11 @@ def _clip_tangent(subject, dsub, n_sub, clip, dclip, work, dwork, out, dout):  #
     tp = np.empty(n_t)
     tc = np.empty(n_t)
     n_in = n_sub
-    for i in range(n_sub):
-        out[i, 0] = subject[i, 0]
-        out[i, 1] = subject[i, 1]
-        for k in range(2):
-            for j in range(n_t):
-                dout[i, k, j] = dsub[i, k, j]
+    _copy_vertices(subject, dsub, n_sub, out, dout)
     for k in range(4):
         if n_in == 0:
             return 0
-        for i in range(n_in):
-            work[i, 0] = out[i, 0]
-            work[i, 1] = out[i, 1]
-            for d in range(2):
-                for j in range(n_t):
-                    dwork[i, d, j] = dout[i, d, j]
+        _copy_vertices(out, dout, n_in, work, dwork)
         k1 = (k + 1) % 4
         ax = clip[k, 0]
         ay = clip[k, 1]
@@ -252,10 +253,7 @@ def plane_jacobian(xy, jac):  # type: ignore[no-untyped-def]
     hs = np.empty(4, dtype=np.complex128)
     hm = np.empty(4, dtype=np.complex128)
     for c in range(12):
-        for a in range(8):
-            for d in range(3):
-                xc[a, d] = xy[a, d]
-        xc[c // 3, c % 3] += 1j * PLANE_STEP
+        complex_perturbed(xy, c, PLANE_STEP, xc)
         frc = pair_frame(xc[:4])
         project_pair(xc, frc, s, m, hs, hm)
         for i in range(4):
@@ -274,10 +272,7 @@ def weight_gradient(xy, out):  # type: ignore[no-untyped-def]
     """
     xc = np.empty((8, 3), dtype=np.complex128)
     for c in range(24):
-        for a in range(8):
-            for d in range(3):
-                xc[a, d] = xy[a, d]
-        xc[c // 3, c % 3] += 1j * PLANE_STEP
+        complex_perturbed(xy, c, PLANE_STEP, xc)
         fr = pair_frame(xc[:4])
         out[c] = facing_weight(facing_cosine(xc, fr[3])).imag / PLANE_STEP
 
@@ -298,11 +293,8 @@ def segment_pair_gradient(xy, g, dmat, mmat, grad):  # type: ignore[no-untyped-d
         the values equal that kernel's bit for bit. The outputs are zeroed first.
     """
     n_t = N_PLANE
+    clear_pair(g, dmat, mmat)
     for a in range(4):
-        g[a] = 0.0
-        for b in range(4):
-            dmat[a, b] = 0.0
-            mmat[a, b] = 0.0
         for j in range(24):
             grad[a, j] = 0.0
     s = np.empty((4, 2))
@@ -313,15 +305,12 @@ def segment_pair_gradient(xy, g, dmat, mmat, grad):  # type: ignore[no-untyped-d
     status, go, weight = prepare_pair(xy, s, m, hs, hm, sub)
     if not go:
         return status, 0
-    area_s = _polygon_area(s, 4)
     poly = np.empty((MAX_POLY, 2))
     work = np.empty((MAX_POLY, 2))
     # most candidate pairs do not overlap: find out with the plain clipper first
-    nv = _clip(sub, 4, s, work, poly)
-    if nv < 0:
-        return STATUS_NONCONVEX, 0
-    if nv < 3 or _polygon_area(poly, nv) <= SLIVER_3D * area_s:
-        return STATUS_OK, 0
+    status, nv = clip_pair(s, sub, work, poly)
+    if nv == 0:
+        return status, 0
     # unit tangents of the corners: s_i at 2 i + k; sub_i = m_{3 - i} at 8 + 2 (3 - i) + k
     dclip = np.zeros((4, 2, n_t))
     dsub = np.zeros((4, 2, n_t))
@@ -332,18 +321,13 @@ def segment_pair_gradient(xy, g, dmat, mmat, grad):  # type: ignore[no-untyped-d
     dpoly = np.empty((MAX_POLY, 2, n_t))
     dwork = np.empty((MAX_POLY, 2, n_t))
     nv = _clip_tangent(sub, dsub, 4, s, dclip, work, dwork, poly, dpoly)  # the same polygon
-    ox = 0.0
-    oy = 0.0
+    ox, oy = fan_centre(poly, nv)
     dox = np.zeros(n_t)
     doy = np.zeros(n_t)
     for i in range(nv):
-        ox += poly[i, 0]
-        oy += poly[i, 1]
         for j in range(n_t):
             dox[j] += dpoly[i, 0, j]
             doy[j] += dpoly[i, 1, j]
-    ox = ox / nv
-    oy = oy / nv
     for j in range(n_t):
         dox[j] /= nv
         doy[j] /= nv
@@ -366,11 +350,7 @@ def segment_pair_gradient(xy, g, dmat, mmat, grad):  # type: ignore[no-untyped-d
     dg = np.zeros((4, n_t))
     for t in range(nv):
         u = (t + 1) % nv
-        ax = poly[t, 0] - ox
-        ay = poly[t, 1] - oy
-        bx = poly[u, 0] - ox
-        by = poly[u, 1] - oy
-        area = 0.5 * _cross2(ax, ay, bx, by)
+        ax, ay, bx, by, area = fan_triangle(poly, nv, t, ox, oy)
         for j in range(n_t):
             dax[j] = dpoly[t, 0, j] - dox[j]
             day[j] = dpoly[t, 1, j] - doy[j]
