@@ -83,14 +83,16 @@ class _Solution:
 _SetCheck = Callable[[FloatArray, FloatArray], bool]
 """Whether the active set changes at an iterate (q_{n+1}, contact multipliers)."""
 
-ACTIVE_SET_CHECK = 1e-2
+ACTIVE_SET_CHECK = 1e-1
 """A Newton solve with contact rows checks the active set once, at the first iterate with
 ||R|| <= ACTIVE_SET_CHECK F_ref and every |Phi_A| <= ACTIVE_SET_CHECK_GAP tolerance_A: if the
 set changes there, the solve stops and the next set starts from that iterate instead of from
 the converged one. A step is accepted only after a converged solve whose set does not change.
 Measured on 8 steps of the ``tori`` contact phase (t = 2.02, about 33 active rows): 149
 iterations with the bounds (1e-6, 1e6), 113 with (1e-3, 1e3), 100 with (1e-2, 1e5), the same
-active sets at the end of every step."""
+active sets at the end of every step. Once the bordered systems kept their columns
+(:data:`BORDER_CACHE`), a change of set cost less: 103 iterations with 1e-2, 95 with 1e-1, 0.3
+or 1; on the first 26 contact steps 285 with 1e-2 and 274 with 1e-1."""
 
 ACTIVE_SET_CHECK_GAP = 1e5
 """The gap bound of that check, in units of the rows' tolerances (gaps within about 1e-5 of the
@@ -125,6 +127,18 @@ MAX_BORDER = 32
 """At most this many contact rows may differ from those of a held factorisation for a solve to
 use it (through :class:`~emcontact.solvers.bordered.BorderedSystem`); with more, the Newton
 matrix is factorised afresh: the border costs one solve per changed row."""
+
+BORDER_CACHE = 4 * MAX_BORDER
+"""The bordered systems of one step with the same held factorisation share their columns: a row
+added (or dropped) again by a later active set of the step keeps its F_E and G_E rows and its
+solved column K_H^{-1} U_j from the first time instead of one more solve and a new evaluation.
+Its values are then those of an earlier iterate, as those of the held rows are; the iteration
+converges to the same solution, since the residual is evaluated afresh. Each step starts
+without columns, so that a run resumed from a checkpoint (written between steps) repeats the
+uninterrupted one bit for bit. Measured on 8 steps of the ``tori`` contact phase (t = 2.02):
+the borders took 2.3 s without the columns kept, 1.1 s with them (0.8 s when kept from step to
+step as well). At most this many columns are kept (beyond it, those not in the current border
+are forgotten); 0 keeps none."""
 
 ReuseKey = tuple[float, float, float]
 """(c_M, w, s) of a factored Newton matrix: its coefficients and its multiplier scale."""
@@ -212,6 +226,12 @@ class Stepper:
         # are _reuse_active (later sets differ from them through a bordered system).
         self._reuse_key: ReuseKey | None = None
         self._reuse_active = np.zeros(model.n_contact_rows, dtype=bool)
+        # the columns of the bordered systems built with the held factorisation (its matrix
+        # object is _border_owner): contact row id -> (F_E row, G_E row, solved column) for
+        # added rows, -> solved column for dropped ones
+        self._border_owner: sp.csr_matrix | None = None
+        self._border_added: dict[int, tuple[sp.csr_matrix, sp.csr_matrix, FloatArray | None]] = {}
+        self._border_dropped: dict[int, FloatArray] = {}
 
     # -- factorisation reuse ----------------------------------------------------------------
     @property
@@ -369,29 +389,57 @@ class Stepper:
     ) -> BorderedSystem:
         """The bordered system for the active rows ``active`` with the held factorisation.
 
-        The added rows get their force columns -w s F_E^T and rows s G_E at q1 (the held rows
-        keep the values of the held matrix). Raises :class:`SolverError` when the changed rows
-        make the bordered system singular.
+        The added rows get their force columns -w s F_E^T and rows s G_E (the held rows keep
+        the values of the held matrix). A row added by an earlier border of the same held
+        factorisation keeps the F_E, G_E and solved column it had there (see
+        :data:`BORDER_CACHE`); new rows get theirs at q1. Raises :class:`SolverError` when
+        the changed rows make the bordered system singular.
         """
+        held = self.solver.factored_matrix
+        if held is not self._border_owner:
+            self._border_added.clear()
+            self._border_dropped.clear()
+            self._border_owner = held
         mode = self.scheme.force_mode
         added = active & ~self._reuse_active
-        F_parts: list[sp.csr_matrix] = []
-        G_parts: list[sp.csr_matrix] = []
+        missing = added.copy()
+        if self._border_added:
+            missing[list(self._border_added)] = False
         for sl, blk in zip(self._contact_slices(), self.model.contacts, strict=True):
-            add = added[sl]
-            if not add.any():
+            new = missing[sl]
+            if not new.any():
                 continue
             c = blk.constraint
-            sel = np.flatnonzero(add)
-            F_parts.append(sp.csr_matrix(c.force_rows(q_n, q1, mode, rows=add).tocoo())[sel])
-            G_parts.append(sp.csr_matrix(c.jacobian_rows(q1, rows=add).tocoo())[sel])
+            sel = np.flatnonzero(new)
+            F = sp.csr_matrix(c.force_rows(q_n, q1, mode, rows=new).tocoo())[sel]
+            G = sp.csr_matrix(c.jacobian_rows(q1, rows=new).tocoo())[sel]
+            for j, row in enumerate(sl.start + sel):
+                self._border_added[int(row)] = (F[j], G[j], None)
         n = self.model.n_dofs
-        F_E = sp.vstack(F_parts, format="csr") if F_parts else sp.csr_matrix((0, n))
-        G_E = sp.vstack(G_parts, format="csr") if G_parts else sp.csr_matrix((0, n))
-        return BorderedSystem(
+        add_ids = [int(i) for i in np.flatnonzero(added)]
+        drop_ids = [int(i) for i in np.flatnonzero(self._reuse_active & ~active)]
+        entries = [self._border_added[i] for i in add_ids]
+        F_E = sp.vstack([e[0] for e in entries], format="csr") if entries else sp.csr_matrix((0, n))
+        G_E = sp.vstack([e[1] for e in entries], format="csr") if entries else sp.csr_matrix((0, n))
+        known = [e[2] for e in entries] + [self._border_dropped.get(i) for i in drop_ids]
+        border = BorderedSystem(
             self.solver.solve, n, np.flatnonzero(self._reuse_active), np.flatnonzero(active),
-            (-w * scale) * F_E.T, scale * G_E,
+            (-w * scale) * F_E.T, scale * G_E, known,
         )  # fmt: skip
+        for j, (i, (F_i, G_i, col)) in enumerate(zip(add_ids, entries, strict=True)):
+            if col is None:
+                self._border_added[i] = (F_i, G_i, border.column(j))
+        for j, i in enumerate(drop_ids):
+            if i not in self._border_dropped:
+                self._border_dropped[i] = border.column(len(add_ids) + j)
+        if len(self._border_added) + len(self._border_dropped) > BORDER_CACHE:
+            keep_a = set(add_ids) if BORDER_CACHE else set()
+            keep_d = set(drop_ids) if BORDER_CACHE else set()
+            for r in [r for r in self._border_added if r not in keep_a]:
+                del self._border_added[r]
+            for r in [r for r in self._border_dropped if r not in keep_d]:
+                del self._border_dropped[r]
+        return border
 
     def _combination(self, co: StepCoefficients) -> MatrixCombination:
         """Assembly request for ``w K + c_M M`` into the buffer the solver does not hold."""
@@ -774,6 +822,7 @@ class Stepper:
         """Solve one step. Raises :class:`StepFailedError` if it does not converge."""
         sch = self.scheme
         co = sch.coefficients(state, dt)
+        self._border_owner = None  # a step starts without border columns (see BORDER_CACHE)
         m_b = self.model.n_constraint_rows
         n_c = self.model.n_contact_rows
         d = sch.predictor(state, dt)

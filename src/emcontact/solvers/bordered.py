@@ -25,14 +25,16 @@ multiplier to zero. The wanted system is then the bordered system
 
 .. math:: y_0 = K_H^{-1} b,\quad z = S^{-1}(V y_0 - c),\quad y = y_0 - (K_H^{-1} U)\, z.
 
-:math:`K_H^{-1} U` costs ``k`` solves, once per pair of sets; each system after that costs one
-solve and :math:`O((n + h) k)`. The result is the exact solution of the wanted system with the
+:math:`K_H^{-1} U` costs ``k`` solves, once per pair of sets (fewer where the caller passes
+columns it solved for before with the same held factors: a column depends only on its row's
+:math:`B_E` or on the dropped row); each system after that costs one solve and
+:math:`O((n + h) k)`. The result is the exact solution of the wanted system with the
 held values of ``A``, ``B_H`` and ``C_H`` (the Newton matrix of an earlier iterate).
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Sequence
 
 import numpy as np
 import scipy.linalg as sla
@@ -60,6 +62,14 @@ class BorderedSystem:
         added_columns: :math:`B_E`, the force columns of the rows ``N \ H`` in increasing id.
             *Shape:* ``(n, e)``.
         added_rows: :math:`C_E`, the rows of those rows. *Shape:* ``(e, n)``.
+        known: Columns of :math:`K_H^{-1} U` solved for before with the same held factors,
+            by column of ``U`` (added rows in increasing id, then dropped rows in increasing
+            id); None where unknown. Only the unknown columns are solved for. *Shape:* ``k``
+            entries of shape ``(n + h,)`` or None.
+
+    Attributes:
+        solved_columns: How many columns of :math:`K_H^{-1} U` the constructor solved for
+            (the others were ``known``).
 
     Raises:
         SolverError: The Schur complement is singular or ill conditioned
@@ -75,6 +85,7 @@ class BorderedSystem:
         rows: IntArray,
         added_columns: sp.spmatrix,
         added_rows: sp.spmatrix,
+        known: Sequence[FloatArray | None] | None = None,
     ) -> None:
         """Solve for :math:`K_H^{-1} U` and factorise the Schur complement."""
         held = np.asarray(held, dtype=np.int64)
@@ -102,14 +113,29 @@ class BorderedSystem:
         self._dropped = n + dropped_pos  # their multiplier positions in y
         self._C_E = sp.csr_matrix(added_rows)
         k = e + dropped_pos.size
-        U = np.zeros((n + h, k))
-        if e:
-            U[:n, :e] = sp.csc_matrix(added_columns).toarray()
-        U[self._dropped, e + np.arange(dropped_pos.size)] = -1.0
-        W = np.asarray(solve(U)) if k else np.zeros((n + h, 0))
-        if W.shape != (n + h, k):
-            raise ValueError(f"solve returned shape {W.shape}, expected {(n + h, k)}")
+        if known is not None and len(known) != k:
+            raise ValueError(f"{len(known)} known columns for a border of {k}")
+        todo = np.array([j for j in range(k) if known is None or known[j] is None], dtype=np.int64)
+        U = np.zeros((n + h, todo.size))
+        new_added = todo[todo < e]
+        if new_added.size:
+            B = sp.csc_matrix(added_columns)[:, new_added]
+            U[:n, : new_added.size] = B.toarray()
+        new_dropped = todo[todo >= e] - e
+        U[self._dropped[new_dropped], new_added.size + np.arange(new_dropped.size)] = -1.0
+        W_new = np.asarray(solve(U)) if todo.size else np.zeros((n + h, 0))
+        if W_new.shape != (n + h, todo.size):
+            raise ValueError(f"solve returned shape {W_new.shape}, expected {(n + h, todo.size)}")
+        W = np.empty((n + h, k))
+        W[:, todo] = W_new
+        for j in range(k):
+            if known is not None and known[j] is not None:
+                col = np.asarray(known[j], dtype=np.float64)
+                if col.shape != (n + h,):
+                    raise ValueError(f"known column {j} of shape {col.shape}, expected ({n + h},)")
+                W[:, j] = col
         self._W = W
+        self.solved_columns = int(todo.size)
         S = self._apply_V(W)
         if not np.all(np.isfinite(S)):
             raise SolverError("the bordered system's Schur complement is not finite")
@@ -129,6 +155,13 @@ class BorderedSystem:
     def size(self) -> int:
         """Unknowns of the wanted system, n + |N|."""
         return self._n + self._m
+
+    def column(self, j: int) -> FloatArray:
+        """Column ``j`` of :math:`K_H^{-1} U` (a copy, for the ``known`` of a later border).
+
+        *Shape:* ``(n + h,)``.
+        """
+        return self._W[:, j].copy()
 
     @property
     def border(self) -> int:

@@ -79,3 +79,37 @@ def test_bad_sizes_are_refused() -> None:
     with pytest.raises(ValueError, match="do not fit"):
         BorderedSystem(lambda b: b, n, np.array([1]), np.array([1, 2]), sp.csr_matrix((n, 0)),
                        sp.csr_matrix((0, n)))  # fmt: skip
+
+
+def test_known_columns_are_not_solved_again() -> None:
+    """A border that gets the columns of an earlier one solves only for the new ones, and the
+    result is the same wanted system's solution."""
+    A, B, C = _problem(11)
+    n = A.shape[0]
+    H = np.array([1, 3, 4, 7], dtype=np.int64)
+    K_held = _kkt(A, B, C, H)
+    calls: list[int] = []
+
+    def solve(b: np.ndarray) -> np.ndarray:
+        calls.append(1 if b.ndim == 1 else b.shape[1])
+        return np.linalg.solve(K_held, b)
+
+    first_rows = np.array([0, 3, 4, 5, 7], dtype=np.int64)  # adds 0 and 5, drops 1
+    first = BorderedSystem(solve, n, H, first_rows, sp.csr_matrix(B[:, [0, 5]]),
+                           sp.csr_matrix(C[[0, 5]]))  # fmt: skip
+    assert first.solved_columns == 3
+    # the next set adds 0, 5 and 6 and drops 1 and 4: columns of 0, 5 and of dropping 1 known
+    N = np.array([0, 3, 5, 6, 7], dtype=np.int64)
+    known = [first.column(0), first.column(1), None, first.column(2), None]
+    calls.clear()
+    system = BorderedSystem(solve, n, H, N, sp.csr_matrix(B[:, [0, 5, 6]]),
+                            sp.csr_matrix(C[[0, 5, 6]]), known)  # fmt: skip
+    assert system.solved_columns == 2 and calls == [2]
+    rhs = np.random.default_rng(2).standard_normal(n + N.size)
+    x_ref = np.linalg.solve(_kkt(A, B, C, N), rhs)
+    err = np.linalg.norm(system.solve(rhs) - x_ref) / np.linalg.norm(x_ref)
+    print(f"border with 3 of 5 columns known: relative error {err:.1e} (tolerance 1e-12)")
+    assert err <= 1e-12
+    with pytest.raises(ValueError, match="known columns"):
+        BorderedSystem(solve, n, H, N, sp.csr_matrix(B[:, [0, 5, 6]]),
+                       sp.csr_matrix(C[[0, 5, 6]]), known[:2])  # fmt: skip
