@@ -140,6 +140,23 @@ the borders took 2.3 s without the columns kept, 1.1 s with them (0.8 s when kep
 step as well). At most this many columns are kept (beyond it, those not in the current border
 are forgotten); 0 keeps none."""
 
+REFRESH_ROWS = True
+"""A step whose held factorisation has contact rows from an earlier step replaces their values:
+its bordered systems drop every held row and add every wanted row with its F_E and G_E at the
+step's first iterate that needs them (:class:`~emcontact.solvers.bordered.BorderedSystem`'s
+``refresh``); a fresh factorisation in the step ends it. Sliding contact changes the rows'
+gradients from step to step, and a held matrix with rows of an earlier step contracts slowly
+where the contact is: on 8 steps of the ``tori`` contact phase (t = 2.02) the residual of its
+iterations sat in the contact nodes (95 % of ||R||^2 in 60 of 37 440 unknowns) and fell by
+about 0.1 to 0.5 per iteration, and 3 of the 8 steps factorised afresh. With the rows
+refreshed: about 0.02 per iteration, one factorisation in the 8 steps. The border then has
+|H| + |N| columns (about 70 there, one multi-right-hand-side solve of about 0.3 s per step,
+shared by the step's bordered systems through :data:`BORDER_CACHE`)."""
+
+MAX_REFRESH = 160
+"""At most this many columns (held plus wanted rows) for a refreshing border; with more, the
+step keeps the held rows' values (and :data:`MAX_BORDER` applies)."""
+
 ReuseKey = tuple[float, float, float]
 """(c_M, w, s) of a factored Newton matrix: its coefficients and its multiplier scale."""
 
@@ -232,6 +249,8 @@ class Stepper:
         self._border_owner: sp.csr_matrix | None = None
         self._border_added: dict[int, tuple[sp.csr_matrix, sp.csr_matrix, FloatArray | None]] = {}
         self._border_dropped: dict[int, FloatArray] = {}
+        # the held rows are those of an earlier step: borders refresh them (REFRESH_ROWS)
+        self._refresh_rows = False
 
     # -- factorisation reuse ----------------------------------------------------------------
     @property
@@ -401,7 +420,11 @@ class Stepper:
             self._border_dropped.clear()
             self._border_owner = held
         mode = self.scheme.force_mode
-        added = active & ~self._reuse_active
+        held_rows = self._reuse_active
+        if self._refresh_rows:  # every wanted row with its values at q1, every held one dropped
+            added, dropped = active.copy(), held_rows.copy()
+        else:
+            added, dropped = active & ~held_rows, held_rows & ~active
         missing = added.copy()
         if self._border_added:
             missing[list(self._border_added)] = False
@@ -417,7 +440,7 @@ class Stepper:
                 self._border_added[int(row)] = (F[j], G[j], None)
         n = self.model.n_dofs
         add_ids = [int(i) for i in np.flatnonzero(added)]
-        drop_ids = [int(i) for i in np.flatnonzero(self._reuse_active & ~active)]
+        drop_ids = [int(i) for i in np.flatnonzero(dropped)]
         entries = [self._border_added[i] for i in add_ids]
         F_E = sp.vstack([e[0] for e in entries], format="csr") if entries else sp.csr_matrix((0, n))
         G_E = sp.vstack([e[1] for e in entries], format="csr") if entries else sp.csr_matrix((0, n))
@@ -425,6 +448,7 @@ class Stepper:
         border = BorderedSystem(
             self.solver.solve, n, np.flatnonzero(self._reuse_active), np.flatnonzero(active),
             (-w * scale) * F_E.T, scale * G_E, known,
+            np.flatnonzero(active & held_rows) if self._refresh_rows else None,
         )  # fmt: skip
         for j, (i, (F_i, G_i, col)) in enumerate(zip(add_ids, entries, strict=True)):
             if col is None:
@@ -587,8 +611,11 @@ class Stepper:
             and all(_close(a, b) for a, b in zip(old[:2], key, strict=True))
         )
         # rows added to or dropped from the held set are solved for with a bordered system
+        if held_ok and self._refresh_rows:  # the border holds every wanted and held row
+            if int(active.sum() + self._reuse_active.sum()) > MAX_REFRESH:
+                self._refresh_rows = False
         changed = int(np.count_nonzero(self._reuse_active != active)) if held_ok else 0
-        use_old = held_ok and changed <= MAX_BORDER
+        use_old = held_ok and (self._refresh_rows or changed <= MAX_BORDER)
         border: BorderedSystem | None = None  # built at the first solve that needs it
         held_scale = old[2] if use_old and old is not None else 1.0  # s of the held matrix
         merit_prev = np.inf  # ||(R, s Phi)|| of the last iterate: what a reused solve reduces
@@ -673,7 +700,11 @@ class Stepper:
                 if use_old and it > 0 and merit > contraction * merit_prev:
                     use_old = False  # too slow: factorise afresh at this iterate
                     slow_start = slow_start or (started_old and it == 1)
-                if use_old and border is None and not np.array_equal(self._reuse_active, active):
+                if (
+                    use_old
+                    and border is None
+                    and (self._refresh_rows or not np.array_equal(self._reuse_active, active))
+                ):
                     try:
                         border = self._border(state.q, q1, active, co.w_new, held_scale)
                     except SolverError:  # the changed rows do not fit the held matrix
@@ -706,6 +737,7 @@ class Stepper:
                             self._reuse_active = active.copy()
                         held_scale = scale
                         border = None
+                        self._refresh_rows = False  # the held rows are this iterate's
                         use_old = can_reuse  # the next iterates solve with this factorisation
                     rhs = -np.concatenate([R, scale * phi]) if m else -R
                     dx = self.solver.solve(rhs) if border is None else border.solve(rhs)
@@ -823,6 +855,9 @@ class Stepper:
         sch = self.scheme
         co = sch.coefficients(state, dt)
         self._border_owner = None  # a step starts without border columns (see BORDER_CACHE)
+        self._refresh_rows = (
+            REFRESH_ROWS and self._reuse_key is not None and bool(self._reuse_active.any())
+        )
         m_b = self.model.n_constraint_rows
         n_c = self.model.n_contact_rows
         d = sch.predictor(state, dt)

@@ -12,7 +12,9 @@ rows ``N = (H \setminus R) \cup E``: the rows ``R`` of ``H`` dropped and the row
 
 Each added row brings its force column :math:`B_E` and its row :math:`C_E`; each dropped row
 keeps its place in :math:`K_H`, where a slack frees its equation and one more row fixes its
-multiplier to zero. The wanted system is then the bordered system
+multiplier to zero. A *refreshed* row, held and wanted but with new values (its held column
+and row are those of an earlier iterate), is both: dropped from ``H`` and added to ``E``. The
+wanted system is then the bordered system
 
 .. math:: \begin{bmatrix} K_H & U \\ V & 0 \end{bmatrix}
           \begin{bmatrix} y \\ z \end{bmatrix} = \begin{bmatrix} b \\ c \end{bmatrix},
@@ -59,13 +61,17 @@ class BorderedSystem:
         n: Number of unknowns before the multipliers.
         held: Row ids of the held set ``H``, increasing. *Shape:* ``(h,)``.
         rows: Row ids of the wanted set ``N``, increasing. *Shape:* ``(m,)``.
-        added_columns: :math:`B_E`, the force columns of the rows ``N \ H`` in increasing id.
-            *Shape:* ``(n, e)``.
+        added_columns: :math:`B_E`, the force columns of the rows ``N \ H`` and the refreshed
+            ones, in increasing id. *Shape:* ``(n, e)``.
         added_rows: :math:`C_E`, the rows of those rows. *Shape:* ``(e, n)``.
         known: Columns of :math:`K_H^{-1} U` solved for before with the same held factors,
             by column of ``U`` (added rows in increasing id, then dropped rows in increasing
             id); None where unknown. Only the unknown columns are solved for. *Shape:* ``k``
             entries of shape ``(n + h,)`` or None.
+        refresh: Row ids of ``H`` that are also in ``N`` but enter with the given (new) values:
+            they count as dropped and added, and their columns and rows are part of
+            ``added_columns`` and ``added_rows``. None: every held row that is wanted keeps its
+            held values.
 
     Attributes:
         solved_columns: How many columns of :math:`K_H^{-1} U` the constructor solved for
@@ -86,6 +92,7 @@ class BorderedSystem:
         added_columns: sp.spmatrix,
         added_rows: sp.spmatrix,
         known: Sequence[FloatArray | None] | None = None,
+        refresh: IntArray | None = None,
     ) -> None:
         """Solve for :math:`K_H^{-1} U` and factorise the Schur complement."""
         held = np.asarray(held, dtype=np.int64)
@@ -93,8 +100,14 @@ class BorderedSystem:
         for name, ids in (("held", held), ("rows", rows)):
             if ids.ndim != 1 or np.any(np.diff(ids) <= 0):
                 raise ValueError(f"{name} must be increasing row ids")
-        in_rows = np.isin(held, rows)
-        added = rows[~np.isin(rows, held)]
+        kept_ids = held
+        if refresh is not None:
+            refresh = np.asarray(refresh, dtype=np.int64)
+            if not (np.all(np.isin(refresh, held)) and np.all(np.isin(refresh, rows))):
+                raise ValueError("refreshed rows must be held and wanted")
+            kept_ids = held[~np.isin(held, refresh)]
+        in_rows = np.isin(held, kept_ids) & np.isin(held, rows)
+        added = rows[~np.isin(rows, kept_ids)]
         e = added.size
         if added_columns.shape != (n, e) or added_rows.shape != (e, n):
             raise ValueError(

@@ -113,3 +113,34 @@ def test_known_columns_are_not_solved_again() -> None:
     with pytest.raises(ValueError, match="known columns"):
         BorderedSystem(solve, n, H, N, sp.csr_matrix(B[:, [0, 5, 6]]),
                        sp.csr_matrix(C[[0, 5, 6]]), known[:2])  # fmt: skip
+
+
+def test_refreshed_rows_enter_with_their_new_values() -> None:
+    """Held rows whose values changed (refreshed) are solved for with the new values: the
+    result is the solution of the system with the new rows, not the held ones."""
+    A, B, C = _problem(21)
+    n = A.shape[0]
+    H = np.array([1, 3, 4, 7], dtype=np.int64)
+    K_held = _kkt(A, B, C, H)
+    rng = np.random.default_rng(4)
+    B_new, C_new = B.copy(), C.copy()
+    B_new[:, [3, 7]] += 0.2 * rng.standard_normal((n, 2))  # rows 3 and 7 moved on
+    C_new[[3, 7]] += 0.2 * rng.standard_normal((2, n))
+    N = np.array([0, 3, 4, 7], dtype=np.int64)  # adds 0, drops 1, refreshes 3 and 7
+    E = np.array([0, 3, 7])
+    system = BorderedSystem(
+        lambda b: np.linalg.solve(K_held, b), n, H, N,
+        sp.csr_matrix(B_new[:, E]), sp.csr_matrix(C_new[E]), refresh=np.array([3, 7]),
+    )  # fmt: skip
+    assert system.border == 3 + 3  # three added, one dropped and two refreshed (dropped)
+    rhs = rng.standard_normal(n + N.size)
+    B_want, C_want = B.copy(), C.copy()  # row 4 keeps its held values
+    B_want[:, E], C_want[E] = B_new[:, E], C_new[E]
+    x_ref = np.linalg.solve(_kkt(A, B_want, C_want, N), rhs)
+    err = np.linalg.norm(system.solve(rhs) - x_ref) / np.linalg.norm(x_ref)
+    print(f"two refreshed rows: relative error {err:.1e} (tolerance 1e-12)")
+    assert err <= 1e-12
+    with pytest.raises(ValueError, match="held and wanted"):
+        BorderedSystem(lambda b: np.linalg.solve(K_held, b), n, H, N,
+                       sp.csr_matrix(B_new[:, E]), sp.csr_matrix(C_new[E]),
+                       refresh=np.array([1]))  # fmt: skip
