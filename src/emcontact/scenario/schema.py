@@ -391,8 +391,9 @@ class SolverSpec:
         reuse_factorisation: Let later iterates and steps of a dynamic run without held or
             prescribed rows start from the last factorisation of the Newton matrix (a fresh one
             is made whenever the residual falls by less than a factor 10 per iteration, 0.3
-            with contact rows; changed contact rows go through a bordered system); such steps
-            iterate to the rounding level. false: a new factorisation every iteration.
+            with contact rows; changed contact rows, and in a later step all of them, go
+            through a bordered system); such steps iterate to the rounding level. false: a new
+            factorisation every iteration.
     """
 
     linear_solver: LinearSolverChoice = LinearSolverChoice.AUTO
