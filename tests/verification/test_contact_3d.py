@@ -217,12 +217,15 @@ def test_contact_steps_on_a_held_factorisation_match_fresh_factorisations(
     monkeypatch.setattr(linear._DirectSolverBase, "factor", counted)
     borders: list[int] = []
     solved: list[int] = []
+    refreshed: list[int] = []
 
     class CountedBorder(stepper_module.BorderedSystem):
         def __init__(self, *args: Any) -> None:
             super().__init__(*args)
             borders.append(self.border)
             solved.append(self.solved_columns)
+            refresh = args[7] if len(args) > 7 else None
+            refreshed.append(0 if refresh is None else len(refresh))
 
     monkeypatch.setattr(stepper_module, "BorderedSystem", CountedBorder)
     runs = {}
@@ -243,13 +246,15 @@ def test_contact_steps_on_a_held_factorisation_match_fresh_factorisations(
     print(
         f"\nheld vs fresh factorisations: {counts[0]} vs {counts[1]} factorisations with contact "
         f"rows, {len(borders)} bordered systems (border sizes {sorted(set(borders))}, "
-        f"{sum(solved)} of their {sum(borders)} columns solved for, the others kept), "
+        f"{sum(solved)} of their {sum(borders)} columns solved for, the others kept; "
+        f"{sum(r > 0 for r in refreshed)} of them refreshed held rows), "
         f"positions differ by {dq:.1e} relative (tol 1e-8); held: energy {dE:.1e} "
         f"(tol 1e-8), L {dL:.1e}, J {dJ:.1e} (tol 1e-10)"
     )
     assert counts[0] < 0.5 * counts[1]
     assert borders  # some solves had other rows than the held matrix
     assert sum(solved) < sum(borders)  # later borders kept columns of earlier ones
+    assert any(refreshed)  # held rows of an earlier step were refreshed
     assert dq <= 1e-8
     assert dE <= 1e-8 and dL <= 1e-10 and dJ <= 1e-10
 

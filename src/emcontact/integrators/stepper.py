@@ -150,8 +150,20 @@ where the contact is: on 8 steps of the ``tori`` contact phase (t = 2.02) the re
 iterations sat in the contact nodes (95 % of ||R||^2 in 60 of 37 440 unknowns) and fell by
 about 0.1 to 0.5 per iteration, and 3 of the 8 steps factorised afresh. With the rows
 refreshed: about 0.02 per iteration, one factorisation in the 8 steps. The border then has
-|H| + |N| columns (about 70 there, one multi-right-hand-side solve of about 0.3 s per step,
-shared by the step's bordered systems through :data:`BORDER_CACHE`)."""
+|H| + |N| columns (about 70 there). The |H| columns that drop the held rows depend on the held
+factors alone and are solved for once per factorisation, all in one block (so that a resumed
+run gets the same ones); the |N| columns of the rows' new values once per step, shared by the
+step's bordered systems through :data:`BORDER_CACHE`."""
+
+HELD_RATE = 0.04
+"""A step whose iterations with a held factorisation contracted the residual ``(R, s Phi_A)`` by
+less than this per iteration (geometric mean over the iterations well above the rounding
+floor), with a factorisation of an earlier step, leaves the next step a fresh factorisation (a
+step that factorised has nothing to compare: it keeps its factorisation for the next). A held matrix ages: with its contact rows
+refreshed (:data:`REFRESH_ROWS`), nothing else tells the iteration to factorise afresh, and on
+30 steps of the ``tori`` contact phase (t = 2.02) the mean contraction crept from about 0.01 to
+0.11, the iterations per step from 9 to 15. With the bound, 291 iterations and 3
+factorisations instead of 350 and 1 (0.03: the same)."""
 
 MAX_REFRESH = 160
 """At most this many columns (held plus wanted rows) for a refreshing border; with more, the
@@ -249,8 +261,14 @@ class Stepper:
         self._border_owner: sp.csr_matrix | None = None
         self._border_added: dict[int, tuple[sp.csr_matrix, sp.csr_matrix, FloatArray | None]] = {}
         self._border_dropped: dict[int, FloatArray] = {}
+        # the columns that drop every held row, for the factorisation _drops_owner
+        self._drops_owner: sp.csr_matrix | None = None
+        self._drops: FloatArray | None = None
         # the held rows are those of an earlier step: borders refresh them (REFRESH_ROWS)
         self._refresh_rows = False
+        # contraction factors of this step's iterations with a held factorisation (HELD_RATE)
+        self._step_rates: list[float] = []
+        self._factored_in_step = False  # this step made a fresh factorisation
 
     # -- factorisation reuse ----------------------------------------------------------------
     @property
@@ -444,7 +462,11 @@ class Stepper:
         entries = [self._border_added[i] for i in add_ids]
         F_E = sp.vstack([e[0] for e in entries], format="csr") if entries else sp.csr_matrix((0, n))
         G_E = sp.vstack([e[1] for e in entries], format="csr") if entries else sp.csr_matrix((0, n))
-        known = [e[2] for e in entries] + [self._border_dropped.get(i) for i in drop_ids]
+        if self._refresh_rows:  # every held row is dropped: the columns of the held matrix
+            drops = self._held_drop_columns()
+            known = [e[2] for e in entries] + [drops[:, j] for j in range(len(drop_ids))]
+        else:
+            known = [e[2] for e in entries] + [self._border_dropped.get(i) for i in drop_ids]
         border = BorderedSystem(
             self.solver.solve, n, np.flatnonzero(self._reuse_active), np.flatnonzero(active),
             (-w * scale) * F_E.T, scale * G_E, known,
@@ -454,7 +476,7 @@ class Stepper:
             if col is None:
                 self._border_added[i] = (F_i, G_i, border.column(j))
         for j, i in enumerate(drop_ids):
-            if i not in self._border_dropped:
+            if not self._refresh_rows and i not in self._border_dropped:
                 self._border_dropped[i] = border.column(len(add_ids) + j)
         if len(self._border_added) + len(self._border_dropped) > BORDER_CACHE:
             keep_a = set(add_ids) if BORDER_CACHE else set()
@@ -464,6 +486,23 @@ class Stepper:
             for r in [r for r in self._border_dropped if r not in keep_d]:
                 del self._border_dropped[r]
         return border
+
+    def _held_drop_columns(self) -> FloatArray:
+        """K_H^{-1} U for dropping every held row: one solve of all of them, per factorisation.
+
+        Column j is K_H^{-1} (-e_{n+j}) for the j-th held row. They depend on the held factors
+        alone, so they serve every later step with the same factorisation; solved as one block
+        (all held rows in order), they come out the same in a run resumed from a checkpoint.
+        *Shape:* ``(n + h, h)``.
+        """
+        held = self.solver.factored_matrix
+        if self._drops_owner is not held or self._drops is None:
+            n, h = self.model.n_dofs, int(self._reuse_active.sum())
+            U = np.zeros((n + h, h))
+            U[n + np.arange(h), np.arange(h)] = -1.0
+            self._drops = np.asarray(self.solver.solve(U)) if h else np.zeros((n + h, 0))
+            self._drops_owner = held
+        return self._drops
 
     def _combination(self, co: StepCoefficients) -> MatrixCombination:
         """Assembly request for ``w K + c_M M`` into the buffer the solver does not hold."""
@@ -697,6 +736,12 @@ class Stepper:
                         return _Solution(
                             d, lam, lam_c, it, R_norm, f_ref, phi_norm, work, settled=False
                         )
+                if (
+                    can_reuse
+                    and it > 0
+                    and R_norm > 1e3 * max(tight * opts.residual_tolerance * f_ref, noise)
+                ):  # well above the floor: how fast the held factorisation contracts
+                    self._step_rates.append(merit / merit_prev)
                 if use_old and it > 0 and merit > contraction * merit_prev:
                     use_old = False  # too slow: factorise afresh at this iterate
                     slow_start = slow_start or (started_old and it == 1)
@@ -738,6 +783,7 @@ class Stepper:
                         held_scale = scale
                         border = None
                         self._refresh_rows = False  # the held rows are this iterate's
+                        self._factored_in_step = True
                         use_old = can_reuse  # the next iterates solve with this factorisation
                     rhs = -np.concatenate([R, scale * phi]) if m else -R
                     dx = self.solver.solve(rhs) if border is None else border.solve(rhs)
@@ -855,6 +901,8 @@ class Stepper:
         sch = self.scheme
         co = sch.coefficients(state, dt)
         self._border_owner = None  # a step starts without border columns (see BORDER_CACHE)
+        self._step_rates = []
+        self._factored_in_step = False
         self._refresh_rows = (
             REFRESH_ROWS and self._reuse_key is not None and bool(self._reuse_active.any())
         )
@@ -923,6 +971,11 @@ class Stepper:
             gaps = self.contact_gaps(q1)
             min_gap = float(np.nanmin(gaps)) if np.any(np.isfinite(gaps)) else float("nan")
             new = dataclasses.replace(new, v=v1, contact_lam=lam_c, contact_active=active)
+        if self._step_rates and self._reuse_key is not None and not self._factored_in_step:
+            rate = math.exp(sum(math.log(max(r, 1e-300)) for r in self._step_rates)
+                            / len(self._step_rates))  # fmt: skip
+            if rate > HELD_RATE:  # the held factorisation has aged: the next step factorises
+                self._reuse_key = None
         new, prescribed_work = self._prescribed_velocities(new)
         _check_finite(new)
         report = StepReport(

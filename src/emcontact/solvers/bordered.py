@@ -157,7 +157,7 @@ class BorderedSystem:
                 [np.sqrt(np.asarray(self._C_E.multiply(self._C_E).sum(axis=1)).ravel()),
                  np.ones(dropped_pos.size)]
             )  # fmt: skip
-            w_norm = np.linalg.norm(W, axis=0)
+            w_norm = np.sqrt(np.einsum("ij,ij->j", W, W))
             scaled = S / np.outer(np.maximum(v_norm, 1e-300), np.maximum(w_norm, 1e-300))
             if np.linalg.svd(scaled, compute_uv=False)[-1] < SCHUR_SINGULAR_BELOW:
                 raise SolverError("the changed constraint rows make the bordered system singular")
