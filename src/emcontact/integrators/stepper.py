@@ -156,14 +156,15 @@ run gets the same ones); the |N| columns of the rows' new values once per step, 
 step's bordered systems through :data:`BORDER_CACHE`."""
 
 HELD_RATE = 0.04
-"""A step whose iterations with a held factorisation contracted the residual ``(R, s Phi_A)`` by
-less than this per iteration (geometric mean over the iterations well above the rounding
-floor), with a factorisation of an earlier step, leaves the next step a fresh factorisation (a
-step that factorised has nothing to compare: it keeps its factorisation for the next). A held matrix ages: with its contact rows
-refreshed (:data:`REFRESH_ROWS`), nothing else tells the iteration to factorise afresh, and on
+"""A step that refreshed the contact rows of a held factorisation of an earlier step
+(:data:`REFRESH_ROWS`) and contracted the residual ``(R, s Phi_A)`` by less than this per
+iteration (geometric mean over its iterations well above the rounding floor) leaves the next
+step a fresh factorisation. A held matrix ages: with its contact rows refreshed, the test per
+iteration (:data:`~emcontact.solvers.newton.REUSE_CONTRACTION_ROWS`) no longer fires, and on
 30 steps of the ``tori`` contact phase (t = 2.02) the mean contraction crept from about 0.01 to
 0.11, the iterations per step from 9 to 15. With the bound, 291 iterations and 3
-factorisations instead of 350 and 1 (0.03: the same)."""
+factorisations instead of 350 and 1 (0.03: the same). Steps without refreshed rows keep the
+test per iteration alone."""
 
 MAX_REFRESH = 160
 """At most this many columns (held plus wanted rows) for a refreshing border; with more, the
@@ -906,6 +907,7 @@ class Stepper:
         self._refresh_rows = (
             REFRESH_ROWS and self._reuse_key is not None and bool(self._reuse_active.any())
         )
+        refreshing = self._refresh_rows  # (a fresh factorisation in the step ends it)
         m_b = self.model.n_constraint_rows
         n_c = self.model.n_contact_rows
         d = sch.predictor(state, dt)
@@ -971,7 +973,7 @@ class Stepper:
             gaps = self.contact_gaps(q1)
             min_gap = float(np.nanmin(gaps)) if np.any(np.isfinite(gaps)) else float("nan")
             new = dataclasses.replace(new, v=v1, contact_lam=lam_c, contact_active=active)
-        if self._step_rates and self._reuse_key is not None and not self._factored_in_step:
+        if refreshing and not self._factored_in_step and self._step_rates and self._reuse_key:
             rate = math.exp(sum(math.log(max(r, 1e-300)) for r in self._step_rates)
                             / len(self._step_rates))  # fmt: skip
             if rate > HELD_RATE:  # the held factorisation has aged: the next step factorises
