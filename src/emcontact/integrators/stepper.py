@@ -269,7 +269,6 @@ class Stepper:
         self._refresh_rows = False
         # contraction factors of this step's iterations with a held factorisation (HELD_RATE)
         self._step_rates: list[float] = []
-        self._factored_in_step = False  # this step made a fresh factorisation
 
     # -- factorisation reuse ----------------------------------------------------------------
     @property
@@ -784,7 +783,6 @@ class Stepper:
                         held_scale = scale
                         border = None
                         self._refresh_rows = False  # the held rows are this iterate's
-                        self._factored_in_step = True
                         use_old = can_reuse  # the next iterates solve with this factorisation
                     rhs = -np.concatenate([R, scale * phi]) if m else -R
                     dx = self.solver.solve(rhs) if border is None else border.solve(rhs)
@@ -903,11 +901,11 @@ class Stepper:
         co = sch.coefficients(state, dt)
         self._border_owner = None  # a step starts without border columns (see BORDER_CACHE)
         self._step_rates = []
-        self._factored_in_step = False
         self._refresh_rows = (
             REFRESH_ROWS and self._reuse_key is not None and bool(self._reuse_active.any())
         )
         refreshing = self._refresh_rows  # (a fresh factorisation in the step ends it)
+        held_at_start = self.solver.factored_matrix
         m_b = self.model.n_constraint_rows
         n_c = self.model.n_contact_rows
         d = sch.predictor(state, dt)
@@ -973,7 +971,8 @@ class Stepper:
             gaps = self.contact_gaps(q1)
             min_gap = float(np.nanmin(gaps)) if np.any(np.isfinite(gaps)) else float("nan")
             new = dataclasses.replace(new, v=v1, contact_lam=lam_c, contact_active=active)
-        if refreshing and not self._factored_in_step and self._step_rates and self._reuse_key:
+        kept = self.solver.factored_matrix is held_at_start  # no fresh factorisation in the step
+        if refreshing and kept and self._step_rates and self._reuse_key:
             rate = math.exp(sum(math.log(max(r, 1e-300)) for r in self._step_rates)
                             / len(self._step_rates))  # fmt: skip
             if rate > HELD_RATE:  # the held factorisation has aged: the next step factorises
