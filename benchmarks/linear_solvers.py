@@ -4,9 +4,11 @@ The matrix is ``[[K, -G^T], [H, 0]]``: ``K`` is a trilinear-hexahedron 27-point 
 3 dofs per node on an ``nx x ny x nz`` grid (SPD part plus a non-symmetric convection-like
 part), ``G`` and ``H`` (``H`` a perturbed copy of ``G``) are mortar-like multiplier rows on the
 top face. Each backend runs an explicit analysis, a first factorisation, a refactorisation with
-new values on the same pattern (the Newton case) and a few solves.
+new values on the same pattern (the Newton case) and a few solves, with double- and with
+single-precision factors.
 
-Run with ``python benchmarks/linear_solvers.py [--grid NX NY NZ] [--multipliers M]``.
+Run with ``python benchmarks/linear_solvers.py [--grid NX NY NZ] [--multipliers M]
+[--precisions double single]``.
 """
 
 from __future__ import annotations
@@ -21,6 +23,7 @@ import scipy.sparse as sp
 
 from emcontact.errors import SolverError
 from emcontact.solvers.linear import (
+    FactorPrecision,
     LinearSolverKind,
     SparseDirectSolver,
     make_linear_solver,
@@ -90,7 +93,7 @@ def bench(solver: SparseDirectSolver, A: sp.csr_matrix, n_solves: int) -> dict[s
         x = solver.solve(b)
         times.append(time.perf_counter() - t)
     res = float(np.linalg.norm(A2 @ x - b) / np.linalg.norm(b))
-    assert solver.stats.n_analyse == 1 and solver.stats.n_factor == 2
+    assert solver.stats.n_analyse == 1 and solver.stats.n_factor == 2, "unexpected analyses"
     return {
         "analyse": t_analyse,
         "factor": t_factor,
@@ -109,6 +112,9 @@ def main() -> None:
     parser.add_argument(
         "--backends", nargs="+", default=[LinearSolverKind.PARDISO, LinearSolverKind.SUPERLU]
     )
+    parser.add_argument(
+        "--precisions", nargs="+", default=[FactorPrecision.DOUBLE, FactorPrecision.SINGLE]
+    )
     args = parser.parse_args()
 
     t = time.perf_counter()
@@ -124,27 +130,30 @@ def main() -> None:
         f"PARDISO available: {pardiso_available()}"
     )
     header = (
-        f"{'backend':<9} {'analyse s':>10} {'factor s':>10} {'refactor s':>11} "
+        f"{'backend':<9} {'precision':<9} {'analyse s':>10} {'factor s':>10} {'refactor s':>11} "
         f"{'solve s':>9} {'nnz(L+U)':>12} {'rel. residual':>14}"
     )
     print(header)
     print("-" * len(header))
     for kind in args.backends:
-        try:
-            solver = make_linear_solver(kind)
-        except SolverError as exc:
-            print(f"{kind!s:<9} unavailable: {exc}")
-            continue
-        r = bench(solver, A, args.solves)
-        solver.close()
-        print(
-            f"{solver.name:<9} {r['analyse']:>10.3f} {r['factor']:>10.3f} "
-            f"{r['refactor']:>11.3f} {r['solve']:>9.4f} {int(r['nnz_lu']):>12d} "
-            f"{r['residual']:>14.2e}"
-        )
+        for precision in args.precisions:
+            try:
+                solver = make_linear_solver(kind, precision=precision)
+            except SolverError as exc:
+                print(f"{kind!s:<9} unavailable: {exc}")
+                break
+            r = bench(solver, A, args.solves)
+            solver.close()
+            print(
+                f"{solver.name:<9} {precision!s:<9} {r['analyse']:>10.3f} {r['factor']:>10.3f} "
+                f"{r['refactor']:>11.3f} {r['solve']:>9.4f} {int(r['nnz_lu']):>12d} "
+                f"{r['residual']:>14.2e}"
+            )
     print(
         "analyse: explicit analysis; factor: first factorisation; refactor: new values, "
-        "same pattern; solve: median of the solves. SuperLU orders inside factor."
+        "same pattern; solve: median of the solves. SuperLU orders inside factor. Single: "
+        "single-precision factors (the residual is then about 1e-7: Newton uses them as an "
+        "approximate inverse, docs/theory/conservation.md section 6)."
     )
 
 

@@ -46,6 +46,8 @@ class RunSettings:
         output_every: Steps between field outputs (0: only the first and the last).
         newton: Newton stopping rule and step-cut bound.
         linear_solver: Linear solver backend name (``auto``, ``pardiso``, ``superlu``).
+        factor_precision: Precision of its factors (``auto``, ``double``, ``single``; see
+            :class:`~emcontact.solvers.linear.FactorPrecision`).
         contact_tolerance: Relative gap tolerance of the KKT check (times the model size).
         max_active_set_iterations: Newton solves allowed to settle the active set per step.
         segmentation_times: Times at which the 3D mortar segmentation is written (at the first
@@ -63,6 +65,7 @@ class RunSettings:
     max_active_set_iterations: int = 25
     segmentation_times: tuple[float, ...] = ()
     adaptive: AdaptiveStepping | None = None
+    factor_precision: str = "auto"
 
 
 @dataclass(frozen=True)
@@ -275,6 +278,7 @@ def run(
         settings.linear_solver,
         size_hint=model.n_dofs + model.n_constraint_rows,
         residual_tol=None,
+        precision=settings.factor_precision,
     )
     stepper = Stepper(
         model, scheme, solver, settings.newton,

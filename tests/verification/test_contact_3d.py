@@ -201,6 +201,47 @@ def test_coarse_tori_impact_conserves_momenta_and_energy() -> None:
     assert min_gap >= -1e-8 * 24.0
 
 
+def test_single_precision_factors_give_the_double_precision_steps(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """Single-precision factors (``solver.factor_precision``) change how the Newton iteration
+    converges, not where: the coarse tori through impact conserve as with double-precision
+    factors, with the same active sets and positions to the Newton tolerance."""
+    precisions: list[bool] = []
+    factor = linear._DirectSolverBase.factor
+
+    def recorded(self: Any, A: Any, **kwargs: Any) -> None:
+        factor(self, A, **kwargs)
+        if A.shape[0] > 100:  # not the smoke test of pardiso_available()
+            precisions.append(self.single_precision)
+
+    monkeypatch.setattr(linear._DirectSolverBase, "factor", recorded)
+    runs, used = {}, {}
+    for precision in ("single", "double"):
+        precisions.clear()
+        sc = load_scenario("tori", overrides=[*COARSE_TORI, f"solver.factor_precision={precision}"])
+        runs[precision] = simulate(sc)
+        assert runs[precision].completed, runs[precision].message
+        used[precision] = set(precisions)
+    assert used == {"single": {True}, "double": {False}}  # every factorisation as asked
+    single, double = runs["single"], runs["double"]
+    act = single.history["active_contacts"]
+    assert np.array_equal(act, double.history["active_contacts"]) and act.max() >= 1
+    q_s, q_d = single.final_state.q, double.final_state.q
+    dq = float(np.abs(q_s - q_d).max() / np.abs(q_d).max())
+    dE, dL, dJ = _errors(single.history)
+    min_gap = float(np.nanmin(single.history["min_gap"]))
+    its = [int(r.history["newton_iterations"].sum()) for r in (single, double)]
+    print(
+        f"\ncoarse tori, single- vs double-precision factors: positions differ by {dq:.1e} "
+        f"relative (tol 1e-8), Newton iterations {its[0]} vs {its[1]}; single: energy {dE:.1e} "
+        f"(tol 1e-8), L {dL:.1e}, J {dJ:.1e} (tol 1e-10), min gap {min_gap:.1e}"
+    )
+    assert dq <= 1e-8
+    assert dE <= 1e-8 and dL <= 1e-10 and dJ <= 1e-10
+    assert min_gap >= -1e-8 * 24.0
+
+
 def test_contact_steps_on_a_held_factorisation_match_fresh_factorisations(
     monkeypatch: pytest.MonkeyPatch,
 ) -> None:

@@ -22,6 +22,7 @@ flat there, exactly as with the segment normals of the 2D block.
 from __future__ import annotations
 
 from collections.abc import Mapping
+from dataclasses import dataclass
 
 import numpy as np
 
@@ -64,6 +65,17 @@ def face_areas(x: FloatArray, faces: IntArray) -> FloatArray:
     d2 = x[faces[:, 3]] - x[faces[:, 1]]
     out: FloatArray = 0.5 * np.linalg.norm(np.cross(d1, d2), axis=1)
     return out
+
+
+@dataclass(frozen=True)
+class _ForceMemo:
+    """The last per-pair force rows: configurations, mode, pairs (None: all) and rows."""
+
+    q_n: FloatArray
+    q_1: FloatArray
+    mode: ForceMode
+    pairs: IntArray | None
+    rows: FloatArray
 
 
 class MortarContact3D(WeightedGapRows):
@@ -109,6 +121,7 @@ class MortarContact3D(WeightedGapRows):
     def _set_pairs(self, pairs: IntArray) -> None:
         # (q, per-pair weighted gaps, row weights) of the last two configurations evaluated
         self._eval_cache: list[tuple[FloatArray, FloatArray, FloatArray]] = []
+        self._force_memo: _ForceMemo | None = None
         self._pairs = pairs
         self._pair_keys = pairs[:, 0] * self._m.shape[0] + pairs[:, 1]
         nodes = np.concatenate([self._s[pairs[:, 0]], self._m[pairs[:, 1]]], axis=1)
@@ -224,16 +237,44 @@ class MortarContact3D(WeightedGapRows):
         if not self.has_pairs:
             return self._no_rows()
         sub = self._subset(rows)
-        ends = None
-        if mode is ForceMode.DISCRETE_GRADIENT:  # the end values of all pairs are kept
-            g_n, g_1 = self._evaluated(q_n)[0], self._evaluated(q_1)[0]
-            ends = (g_n, g_1) if sub is None else (g_n[sub], g_1[sub])
-        g = force_rows(
-            mode, self._local_of(q_n, sub), self._local_of(q_1, sub),
-            lambda x: self._pair_values(x, sub), lambda x: self._pair_gradients(x, sub), 3,
-            ends,
-        )  # fmt: skip
+        g = self._remembered_force_rows(q_n, q_1, mode, sub)
+        if g is None:
+            ends = None
+            if mode is ForceMode.DISCRETE_GRADIENT:  # the end values of all pairs are kept
+                g_n, g_1 = self._evaluated(q_n)[0], self._evaluated(q_1)[0]
+                ends = (g_n, g_1) if sub is None else (g_n[sub], g_1[sub])
+            g = force_rows(
+                mode, self._local_of(q_n, sub), self._local_of(q_1, sub),
+                lambda x: self._pair_values(x, sub), lambda x: self._pair_gradients(x, sub), 3,
+                ends,
+            )  # fmt: skip
+            self._force_memo = _ForceMemo(q_n.copy(), q_1.copy(), mode, sub, g)
         return self._triplets(g, sub)
+
+    def _remembered_force_rows(
+        self, q_n: FloatArray, q_1: FloatArray, mode: ForceMode, sub: IntArray | None
+    ) -> FloatArray | None:
+        """The per-pair force rows of the pairs ``sub`` kept from the last evaluation, or None.
+
+        They are kept if that evaluation was at the same configurations and mode, for a
+        superset of the pairs: a bordered system asks for the rows of the iterate whose
+        residual has just evaluated them (for a subset of the rows). Each pair is evaluated on
+        its own, so the rows taken from the kept ones equal a new evaluation bit for bit.
+        *Shape:* ``(len(sub), 4, 24)``.
+        """
+        memo = self._force_memo
+        if memo is None or memo.mode is not mode:
+            return None
+        if not (np.array_equal(memo.q_1, q_1) and np.array_equal(memo.q_n, q_n)):
+            return None
+        if memo.pairs is None:
+            return memo.rows if sub is None else memo.rows[sub]
+        if sub is None:
+            return None
+        pos = np.searchsorted(memo.pairs, sub)
+        if pos.size and (pos[-1] >= memo.pairs.size or not np.array_equal(memo.pairs[pos], sub)):
+            return None
+        return memo.rows[pos]
 
     def tangent_rows(
         self,

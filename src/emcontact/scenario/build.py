@@ -334,6 +334,7 @@ def run_settings(scenario: Scenario) -> RunSettings:
             sol.reuse_factorisation,
         ),
         linear_solver=sol.linear_solver.value,
+        factor_precision=sol.factor_precision.value,
         contact_tolerance=sol.contact_tolerance,
         max_active_set_iterations=sol.max_active_set_iterations,
         adaptive=adaptive,

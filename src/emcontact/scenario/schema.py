@@ -80,6 +80,14 @@ class LinearSolverChoice(StrEnum):
     SUPERLU = "superlu"
 
 
+class FactorPrecisionChoice(StrEnum):
+    """Floating-point precision of the linear solver's factors."""
+
+    AUTO = "auto"
+    DOUBLE = "double"
+    SINGLE = "single"
+
+
 class ContactMethod(StrEnum):
     """Contact discretisation."""
 
@@ -394,6 +402,13 @@ class SolverSpec:
             with contact rows; changed contact rows, and in a later step all of them, go
             through a bordered system); such steps iterate to the rounding level. false: a new
             factorisation every iteration.
+        factor_precision: Precision of the linear solver's factors: ``single`` halves their
+            memory and takes about 0.6 times as long to factorise and substitute; Newton still
+            evaluates its residual, and so converges, in double precision (each solve leaves a
+            relative error of about 1e-7, which the next iterations remove); a factorisation
+            that is singular in single precision, or whose first solve misses 1e-4 relative,
+            is repeated in double precision. ``auto``: single for Newton matrices of 20 000
+            unknowns or more, double below.
     """
 
     linear_solver: LinearSolverChoice = LinearSolverChoice.AUTO
@@ -404,12 +419,18 @@ class SolverSpec:
     max_active_set_iterations: int = 25
     contact_tolerance: float = 1e-10
     reuse_factorisation: bool = True
+    factor_precision: FactorPrecisionChoice = FactorPrecisionChoice.AUTO
 
     def __post_init__(self) -> None:
         _set(
             self,
             "linear_solver",
             check_enum(LinearSolverChoice, self.linear_solver, "linear_solver"),
+        )
+        _set(
+            self,
+            "factor_precision",
+            check_enum(FactorPrecisionChoice, self.factor_precision, "factor_precision"),
         )
         for name in ("residual_tolerance", "increment_tolerance"):
             _set(self, name, check_float(getattr(self, name), name, gt=0.0, lt=1.0))
@@ -1140,6 +1161,7 @@ __all__ = [
     "BoxMeshSpec",
     "ContactMethod",
     "ContactSpec",
+    "FactorPrecisionChoice",
     "FileMeshSpec",
     "HollowTorusMeshSpec",
     "ImpactTreatment",

@@ -22,6 +22,18 @@ real analysis reuse) and SciPy's SuperLU (always available). :func:`make_linear_
 Every solution is checked: a non-finite entry, or a relative residual
 ``||A x - b|| / ||b||`` above the solver's ``residual_tol``, raises
 :class:`~emcontact.errors.SolverError`, as does a singular factorisation.
+
+Both backends can factorise in single precision (:class:`FactorPrecision`): the factors take
+half the memory, and the factorisation and the substitutions, which are bound by the memory
+traffic of the factors, take about 0.6 times as long. The solution then satisfies
+``||A x - b|| <= c u_s ||b||`` (``u_s`` = 6e-8 the unit roundoff of single precision) rather than
+``c u_d ||b||``. The Newton iterations use it as an approximate inverse of the Newton matrix, as
+they use a factorisation of an earlier iterate: the residual is evaluated in double precision, and
+the iteration contracts by about that relative residual per step on top of the staleness of the
+matrix (mixed-precision iterative refinement; Moler 1967, Carson and Higham 2018). The first
+solve after each single-precision factorisation is checked: a relative residual above
+:data:`SINGLE_PRECISION_BOUND` (an ill-conditioned matrix) repeats that factorisation in double
+precision.
 """
 
 from __future__ import annotations
@@ -58,6 +70,31 @@ _INT32_MAX: Final = np.iinfo(np.int32).max
 AUTO_SUPERLU_BELOW: Final = 100
 """``"auto"`` uses SuperLU for systems with fewer unknowns than this."""
 
+SINGLE_PRECISION_BOUND: Final = 1e-4
+"""Largest relative residual ``||A x - b|| / ||b||`` accepted from the first solve after a
+single-precision factorisation; above it the factorisation is repeated in double precision. A
+Newton iteration with such a solve contracts by about this factor from the precision alone."""
+
+AUTO_SINGLE_FROM: Final = 20_000
+"""``"auto"`` precision factorises systems of at least this many unknowns in single precision
+(and smaller ones in double). On the two-tori model (37 440 unknowns, 14.2 million non-zeros in
+the factors) a single-precision PARDISO factorisation took 0.19-0.23 s against 0.29-0.37 s, a
+solve 8-10 ms against 14 ms; 8 contact steps took 9.0 s against 11.1 s with the same Newton
+iterations (benchmarks/README.md). Small systems gain little, and keep the quadratic Newton
+convergence of double-precision factors."""
+
+
+class FactorPrecision(StrEnum):
+    """Floating-point precision of the factors."""
+
+    AUTO = "auto"
+    """Single precision from :data:`AUTO_SINGLE_FROM` unknowns on, else double."""
+    DOUBLE = "double"
+    """Factors and substitutions in double precision."""
+    SINGLE = "single"
+    """Factors and substitutions in single precision, checked at the first solve after each
+    factorisation (:data:`SINGLE_PRECISION_BOUND`)."""
+
 
 class LinearSolverKind(StrEnum):
     """Sparse direct solver backends."""
@@ -84,6 +121,9 @@ class SolverStats:
             counted in ``t_analyse``, not here).
         t_solve: Seconds spent in solves, including the residual check.
         factor_nnz: Non-zeros of the last factorisation (``L`` plus ``U``), 0 before the first.
+        n_precision_fallback: Single-precision factorisations repeated in double precision
+            (singular in single precision, or the first solve missed
+            :data:`SINGLE_PRECISION_BOUND`).
     """
 
     n_analyse: int = 0
@@ -93,6 +133,7 @@ class SolverStats:
     t_factor: float = 0.0
     t_solve: float = 0.0
     factor_nnz: int = 0
+    n_precision_fallback: int = 0
 
     def reset(self) -> None:
         """Set every counter and timer back to zero."""
@@ -242,14 +283,26 @@ class _DirectSolverBase:
 
     name: str = ""
 
-    def __init__(self, *, residual_tol: float | None = DEFAULT_RESIDUAL_TOL) -> None:
+    def __init__(
+        self,
+        *,
+        residual_tol: float | None = DEFAULT_RESIDUAL_TOL,
+        precision: FactorPrecision | str = FactorPrecision.DOUBLE,
+    ) -> None:
         if residual_tol is not None and not residual_tol > 0.0:
             raise ValueError(f"residual_tol must be positive or None, got {residual_tol}")
         self.residual_tol = residual_tol
+        try:
+            self.precision = FactorPrecision(str(precision).strip().lower())
+        except ValueError:
+            choices = ", ".join(repr(str(m)) for m in FactorPrecision)
+            raise ValueError(f"unknown precision {precision!r}; choose one of {choices}") from None
         self.stats = SolverStats()
         self._pattern: tuple[Any, Any] | None = None  # (indptr, indices) analysed
         self._A: csr_matrix | None = None  # own copy of the factorised matrix
         self._analysed: csr_matrix | None = None  # the matrix the analysis saw
+        self._single = False  # the current analysis (and factors) are in single precision
+        self._verify = False  # check the next solve against SINGLE_PRECISION_BOUND
 
     # -- backend hooks -----------------------------------------------------------------------
 
@@ -273,6 +326,17 @@ class _DirectSolverBase:
     # -- public interface --------------------------------------------------------------------
 
     @property
+    def single_precision(self) -> bool:
+        """Whether the current factors are in single precision."""
+        return self._single and self._A is not None
+
+    def _wants_single(self, n: int) -> bool:
+        """Whether a matrix with ``n`` rows is to be factorised in single precision."""
+        if self.precision is FactorPrecision.AUTO:
+            return n >= AUTO_SINGLE_FROM
+        return self.precision is FactorPrecision.SINGLE
+
+    @property
     def n(self) -> int:
         """Size of the analysed pattern (0 before the first analysis)."""
         return 0 if self._pattern is None else len(self._pattern[0]) - 1
@@ -287,7 +351,9 @@ class _DirectSolverBase:
             SolverError: The pattern is structurally singular (an empty row or column), the
                 values are non-finite, or the backend failed.
         """
-        self._analyse_prepared(_prepare_matrix(A, self.name))
+        C = _prepare_matrix(A, self.name)
+        self._single = self._wants_single(C.shape[0])
+        self._analyse_prepared(C)
 
     def factor(self, A: csr_matrix, *, copy: bool = True) -> None:
         """Numeric factorisation of ``A``, re-analysing first if its pattern changed.
@@ -306,10 +372,22 @@ class _DirectSolverBase:
         self._A = None  # a failed call leaves no factorisation (nor a matrix) behind
         C = _prepare_matrix(A, self.name, copy)
         t_an = 0.0
-        if not self.has_pattern(C):
+        single = self._wants_single(C.shape[0])
+        if not self.has_pattern(C) or single != self._single:  # the analysis fixes the precision
+            self._single = single
             t_an = self._analyse_prepared(C)
-        nnz = self._do_factor(C)
+        try:
+            nnz = self._do_factor(C)
+        except SolverError:
+            if not self._single:
+                raise
+            # singular in single precision (SuperLU reports an exact zero pivot): double
+            self._single = False
+            t_an += self._analyse_prepared(C)
+            nnz = self._do_factor(C)
+            self.stats.n_precision_fallback += 1
         self._A = C
+        self._verify = self._single
         self.stats.n_factor += 1
         self.stats.factor_nnz = nnz
         self.stats.t_factor += time.perf_counter() - t0 - t_an
@@ -340,6 +418,11 @@ class _DirectSolverBase:
             raise SolverError(f"{self.name}: the right-hand side contains non-finite values")
         try:
             x = self._do_solve(rhs)
+            if self._verify:  # the first solve with single-precision factors
+                self._verify = False
+                if not self._relative_residual(rhs, x) <= SINGLE_PRECISION_BOUND:
+                    self._refactor_in_double()
+                    x = self._do_solve(rhs)
             problem = self._solution_problem(rhs, x)
             if problem is not None and self._retry_after_bad_solution():
                 x = self._do_solve(rhs)
@@ -415,19 +498,47 @@ class _DirectSolverBase:
         self.stats.t_analyse += dt
         return dt
 
+    def _refactor_in_double(self) -> None:
+        """Analyse and factorise the current matrix again in double precision.
+
+        The time is booked as analysis and factorisation, not as solve; the next
+        :meth:`factor` returns to single precision (with a new analysis).
+        """
+        A = self._A
+        assert A is not None
+        self._single = False
+        t_an = self._analyse_prepared(A)
+        t0 = time.perf_counter()
+        self.stats.factor_nnz = self._do_factor(A)
+        self._A = A
+        t_fa = time.perf_counter() - t0
+        self.stats.n_factor += 1
+        self.stats.n_precision_fallback += 1
+        self.stats.t_factor += t_fa
+        self.stats.t_solve -= t_an + t_fa
+
+    def _relative_residual(self, b: FloatArray, x: FloatArray) -> float:
+        """Largest ``||A x - b|| / ||b||`` over the columns (``||A x||`` where ``b`` = 0).
+
+        NaN where ``x`` is not finite.
+        """
+        assert self._A is not None
+        if not _all_finite(x):
+            return float("nan")
+        r = np.asarray(self._A @ x, dtype=np.float64) - b
+        r_norm = np.linalg.norm(r, axis=0)
+        b_norm = np.linalg.norm(b, axis=0)
+        with np.errstate(divide="ignore", invalid="ignore"):
+            rel = np.where(b_norm > 0.0, r_norm / np.where(b_norm > 0.0, b_norm, 1.0), r_norm)
+        return float(np.max(rel, initial=0.0))
+
     def _solution_problem(self, b: FloatArray, x: FloatArray) -> str | None:
         """Describe what is wrong with ``x`` as a solution of ``A x = b`` (None: nothing)."""
         if not _all_finite(x):
             return "the solution contains non-finite values"
         if self.residual_tol is None:
             return None
-        assert self._A is not None
-        r = np.asarray(self._A @ x, dtype=np.float64) - b
-        r_norm = np.linalg.norm(r, axis=0)
-        b_norm = np.linalg.norm(b, axis=0)
-        with np.errstate(divide="ignore", invalid="ignore"):
-            rel = np.where(b_norm > 0.0, r_norm / np.where(b_norm > 0.0, b_norm, 1.0), r_norm)
-        worst = float(np.max(rel))
+        worst = self._relative_residual(b, x)
         if not worst <= self.residual_tol:
             return f"relative residual {worst:.2e} exceeds {self.residual_tol:.1e}"
         return None
@@ -458,6 +569,7 @@ class SuperLUSolver(_DirectSolverBase):
         permc_spec: Column ordering, one of :data:`SUPERLU_ORDERINGS`.
         residual_tol: Bound on the relative residual of an accepted solution; None disables
             the residual check (the non-finite check stays).
+        precision: Precision of the factors (:class:`FactorPrecision`).
     """
 
     name = "superlu"
@@ -467,8 +579,9 @@ class SuperLUSolver(_DirectSolverBase):
         permc_spec: str = "COLAMD",
         *,
         residual_tol: float | None = DEFAULT_RESIDUAL_TOL,
+        precision: FactorPrecision | str = FactorPrecision.DOUBLE,
     ) -> None:
-        super().__init__(residual_tol=residual_tol)
+        super().__init__(residual_tol=residual_tol, precision=precision)
         spec = permc_spec.upper()
         if spec not in SUPERLU_ORDERINGS:
             raise ValueError(
@@ -483,7 +596,8 @@ class SuperLUSolver(_DirectSolverBase):
     def _do_factor(self, A: csr_matrix) -> int:
         self._lu = None
         try:
-            lu = spla.splu(A.tocsc(), permc_spec=self.permc_spec)
+            M = A.tocsc()
+            lu = spla.splu(M.astype(np.float32) if self._single else M, permc_spec=self.permc_spec)
         except RuntimeError as exc:  # "Factor is exactly singular"
             raise _singular(self.name, str(exc)) from exc
         except MemoryError as exc:
@@ -492,7 +606,8 @@ class SuperLUSolver(_DirectSolverBase):
         return int(lu.L.nnz + lu.U.nnz)
 
     def _do_solve(self, b: FloatArray) -> FloatArray:
-        return np.asarray(self._lu.solve(b), dtype=np.float64)
+        rhs = b.astype(np.float32) if self._single else b
+        return np.asarray(self._lu.solve(rhs), dtype=np.float64)
 
     def _do_release(self) -> None:
         self._lu = None
@@ -587,9 +702,19 @@ class _PardisoArgs:
         self.ja = ja.ctypes.data_as(_C_INT32_P)
 
     def call(
-        self, phase: int, n: int, a: FloatArray, b: FloatArray, x: FloatArray, nrhs: int = 1
+        self,
+        phase: int,
+        n: int,
+        a: NDArray[np.floating[Any]],
+        b: NDArray[np.floating[Any]],
+        x: NDArray[np.floating[Any]],
+        nrhs: int = 1,
     ) -> int:
-        """One call of MKL ``pardiso`` on the current pattern; return the error code."""
+        """One call of MKL ``pardiso`` on the current pattern; return the error code.
+
+        ``a``, ``b`` and ``x`` are float64, or float32 with single-precision factors
+        (``iparm[27]`` = 1).
+        """
         error = ctypes.c_int32(0)
         self.fn(
             self.pt,  # pt: internal handle
@@ -662,6 +787,8 @@ class PardisoSolver(_DirectSolverBase):
     Args:
         residual_tol: Bound on the relative residual of an accepted solution; None disables
             the residual check (the non-finite check stays).
+        precision: Precision of the factors (:class:`FactorPrecision`; PARDISO ``iparm[27]``,
+            set at each analysis).
 
     Raises:
         SolverError: pypardiso is not installed or MKL cannot be loaded.
@@ -669,8 +796,13 @@ class PardisoSolver(_DirectSolverBase):
 
     name = "pardiso"
 
-    def __init__(self, *, residual_tol: float | None = DEFAULT_RESIDUAL_TOL) -> None:
-        super().__init__(residual_tol=residual_tol)
+    def __init__(
+        self,
+        *,
+        residual_tol: float | None = DEFAULT_RESIDUAL_TOL,
+        precision: FactorPrecision | str = FactorPrecision.DOUBLE,
+    ) -> None:
+        super().__init__(residual_tol=residual_tol, precision=precision)
         _locate_mkl_rt()  # before the import: importing pypardiso creates a solver already
         try:
             from pypardiso.pardiso_wrapper import PyPardisoSolver
@@ -691,6 +823,7 @@ class PardisoSolver(_DirectSolverBase):
         ps.perm = np.zeros(1, dtype=np.int32)
         self._ps: Any = ps
         self._args = _PardisoArgs(ps)  # holds the analysed pattern's one-based index arrays
+        self._a: NDArray[np.floating[Any]] = np.zeros(0)  # the factorised values (as factorised)
         self._finalizer = weakref.finalize(self, _pardiso_release, self._args)
 
     @property
@@ -722,31 +855,34 @@ class PardisoSolver(_DirectSolverBase):
         n = A.shape[0]
         # minimum degree orders small matrices faster than METIS, with about the same fill
         self._ps.iparm[1] = 0 if n < _PARDISO_MINIMUM_DEGREE_BELOW else 2
-        dummy = np.zeros(n, dtype=np.float64)
+        self._ps.iparm[27] = 1 if self._single else 0  # all arrays in single precision
+        dtype = np.float32 if self._single else np.float64
+        dummy = np.zeros(n, dtype=dtype)
         self._args.set_pattern(ia, ja)
-        error = self._args.call(_PHASE_ANALYSE, n, A.data, dummy, dummy.copy())
+        error = self._args.call(_PHASE_ANALYSE, n, A.data.astype(dtype), dummy, dummy.copy())
         if error != 0:
             _pardiso_release(self._args)
         self._check(error, "analysis (phase 11)")
 
     def _do_factor(self, A: csr_matrix) -> int:
         n = A.shape[0]
-        dummy = np.zeros(n, dtype=np.float64)
-        error = self._args.call(_PHASE_FACTOR, n, A.data, dummy, dummy.copy())
+        self._a = A.data.astype(np.float32) if self._single else A.data
+        dummy = np.zeros(n, dtype=self._a.dtype)
+        error = self._args.call(_PHASE_FACTOR, n, self._a, dummy, dummy.copy())
         self._check(error, "numerical factorisation (phase 22)")
         return int(self._ps.iparm[17])
 
     def _do_solve(self, b: FloatArray) -> FloatArray:
         assert self._A is not None
         n = self._A.shape[0]
-        rhs = np.array(b, dtype=np.float64, order="F", copy=True)
+        rhs = np.array(b, dtype=self._a.dtype, order="F", copy=True)
         x = np.zeros_like(rhs, order="F")
         nrhs = 1 if rhs.ndim == 1 else rhs.shape[1]
         if nrhs == 0:
             return np.zeros(b.shape, dtype=np.float64)
-        error = self._args.call(_PHASE_SOLVE, n, self._A.data, rhs, x, nrhs)
+        error = self._args.call(_PHASE_SOLVE, n, self._a, rhs, x, nrhs)
         self._check(error, "solve (phase 33)")
-        return np.ascontiguousarray(x)
+        return np.ascontiguousarray(x, dtype=np.float64)
 
     def _retry_after_bad_solution(self) -> bool:
         if self._A is None:
@@ -814,6 +950,7 @@ def make_linear_solver(
     *,
     residual_tol: float | None = DEFAULT_RESIDUAL_TOL,
     size_hint: int | None = None,
+    precision: FactorPrecision | str = FactorPrecision.DOUBLE,
 ) -> SparseDirectSolver:
     """Create a sparse direct solver.
 
@@ -826,6 +963,8 @@ def make_linear_solver(
         residual_tol: Bound on the relative residual ``||A x - b|| / ||b||`` of an accepted
             solution; None disables the residual check.
         size_hint: Expected number of unknowns (used by ``"auto"`` only).
+        precision: Precision of the factors (:class:`FactorPrecision`; ``"auto"`` decides
+            from each matrix's size).
 
     Returns:
         A fresh solver object.
@@ -843,15 +982,18 @@ def make_linear_solver(
         use_pardiso = not small and pardiso_available()
         k = LinearSolverKind.PARDISO if use_pardiso else LinearSolverKind.SUPERLU
     if k is LinearSolverKind.PARDISO:
-        return PardisoSolver(residual_tol=residual_tol)
-    return SuperLUSolver(residual_tol=residual_tol)
+        return PardisoSolver(residual_tol=residual_tol, precision=precision)
+    return SuperLUSolver(residual_tol=residual_tol, precision=precision)
 
 
 __all__ = [
+    "AUTO_SINGLE_FROM",
     "AUTO_SUPERLU_BELOW",
     "DEFAULT_RESIDUAL_TOL",
+    "SINGLE_PRECISION_BOUND",
     "SINGULAR_HINT",
     "SUPERLU_ORDERINGS",
+    "FactorPrecision",
     "LinearSolverKind",
     "PardisoSolver",
     "SolverStats",

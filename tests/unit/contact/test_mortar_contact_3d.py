@@ -67,6 +67,48 @@ def test_values_jacobian_and_restricted_rows() -> None:
     assert np.abs(Fr[rows] - F[rows]).max() <= 1e-15 * np.abs(F).max()
 
 
+def test_force_rows_of_a_subset_come_from_the_last_evaluation(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """Force rows asked for again at the same configurations, for a subset of the rows, are
+    taken from the last evaluation: bit for bit those of a fresh block, without a new
+    gradient evaluation; other configurations, modes or supersets are evaluated anew."""
+    import emcontact.contact.mortar_contact_3d as module
+
+    calls: list[int] = []
+    gradient = module.mortar_weighted_gap_gradient_3d
+
+    def counted(local: np.ndarray) -> np.ndarray:
+        calls.append(local.shape[0])
+        return gradient(local)
+
+    monkeypatch.setattr(module, "mortar_weighted_gap_gradient_3d", counted)
+    rng = np.random.default_rng(5)
+    block, q = _two_boxes()
+    qn = q + 1e-3 * rng.standard_normal(q.size)
+    q1 = qn + 1e-3 * rng.standard_normal(q.size)
+    block.begin_step(qn, q1)
+    wide = np.zeros(block.n_rows, dtype=bool)
+    wide[[0, 1, 4, 5]] = True
+    narrow = np.zeros(block.n_rows, dtype=bool)
+    narrow[[1, 4]] = True
+    mode = ForceMode.DISCRETE_GRADIENT
+    block.force_rows(qn, q1, mode, rows=wide)
+    n_calls = len(calls)
+    kept = block.force_rows(qn, q1.copy(), mode, rows=narrow)  # an equal q, another array
+    assert len(calls) == n_calls  # taken from the last evaluation
+    fresh_block, _ = _two_boxes()
+    fresh_block.begin_step(qn, q1)
+    fresh = fresh_block.force_rows(qn, q1, mode, rows=narrow)
+    assert np.array_equal(kept.row, fresh.row) and np.array_equal(kept.col, fresh.col)
+    assert np.array_equal(kept.data, fresh.data)  # bit for bit
+    q2 = q1 + 1e-9
+    block.force_rows(qn, q2, mode, rows=narrow)  # another configuration: new
+    block.force_rows(qn, q2, mode, rows=wide)  # more pairs than the last evaluation: new
+    block.force_rows(qn, q2, ForceMode.MIDPOINT, rows=narrow)  # another mode: new
+    assert len(calls) == n_calls + 3
+
+
 @pytest.mark.parametrize("seed", [0, 1, 2])
 def test_block_discrete_gradient_is_directional_and_momentum_free(seed: int) -> None:
     block, q = _two_boxes()

@@ -68,6 +68,18 @@ def test_step_control_halves_grows_and_lands_on_the_end() -> None:
     assert c.next_step(0.0, 0.085, rule) == pytest.approx(0.0425)
 
 
+def test_factor_precision_key_is_checked_and_passed_to_the_run() -> None:
+    d = scenario_to_dict(load_scenario("free_flight_2d"))
+    assert d["solver"]["factor_precision"] == "auto"  # the default
+    d["solver"]["factor_precision"] = "half"
+    with pytest.raises(ScenarioError) as err:
+        scenario_from_dict(d)
+    assert err.value.key == "solver.factor_precision"
+    assert "'half'" in str(err.value)
+    d["solver"]["factor_precision"] = "single"
+    assert run_settings(scenario_from_dict(d)).factor_precision == "single"
+
+
 def test_reuse_factorisation_key_is_a_boolean_passed_to_newton() -> None:
     d = scenario_to_dict(load_scenario("free_flight_2d"))
     assert d["solver"]["reuse_factorisation"] is True  # the default

@@ -11,9 +11,12 @@ import pytest
 import scipy.sparse as sp
 
 from emcontact.errors import SolverError
+from emcontact.solvers import linear
 from emcontact.solvers.linear import (
+    SINGLE_PRECISION_BOUND,
     SINGULAR_HINT,
     SUPERLU_ORDERINGS,
+    FactorPrecision,
     LinearSolverKind,
     PardisoSolver,
     SolverStats,
@@ -514,3 +517,82 @@ def test_stats_reset() -> None:
     assert s.stats.n_solve == 1
     s.stats.reset()
     assert s.stats == SolverStats()
+
+
+# --------------------------------------------------------------------------------------------
+# single-precision factors
+# --------------------------------------------------------------------------------------------
+
+SINGLE_BACKENDS = {
+    "pardiso": lambda **kw: (pytest.importorskip("pypardiso"), PardisoSolver(**kw))[1],
+    "superlu": lambda **kw: SuperLUSolver(**kw),
+}
+
+
+@pytest.mark.parametrize("backend", list(SINGLE_BACKENDS))
+def test_single_precision_factors_solve_to_single_precision(backend: str) -> None:
+    """Single-precision factors: residual at the single rounding level (not the double one),
+    for one and several right-hand sides, from the same pattern bookkeeping."""
+    A = saddle(*SIZES["n~3100"], seed=7)
+    rng = np.random.default_rng(3)
+    b, B = rng.standard_normal(A.shape[0]), rng.standard_normal((A.shape[0], 4))
+    s = SINGLE_BACKENDS[backend](precision="single", residual_tol=None)
+    d = SINGLE_BACKENDS[backend](precision="double", residual_tol=None)
+    for solver in (s, d):
+        solver.factor(A)
+    x, x_d, X = s.solve(b), d.solve(b), s.solve(B)
+    r, r_d = rel_residual(A, x, b), rel_residual(A, x_d, b)
+    print(f"\n{backend}: relative residual single {r:.1e}, double {r_d:.1e}")
+    assert s.single_precision and not d.single_precision
+    assert x.dtype == np.float64 and X.shape == B.shape
+    assert 1e-12 < r < 1e-5 and r_d < 1e-13  # really single, and accurate to it
+    assert max(rel_residual(A, X[:, k], B[:, k]) for k in range(4)) < 1e-5
+    assert s.stats.n_precision_fallback == 0
+    s.factor(new_values(A, 1))  # same pattern and precision: the analysis is kept
+    assert s.stats.n_analyse == 1 and s.single_precision
+    s.close()
+    d.close()
+
+
+def _ill_conditioned(n: int) -> sp.csr_matrix:
+    """Blocks [[1, 1], [1, 1 + 1e-9]]: singular to single precision, regular in double."""
+    blk = sp.csr_matrix(np.array([[1.0, 1.0], [1.0, 1.0 + 1e-9]]))
+    return sp.csr_matrix(sp.block_diag([blk] * (n // 2), format="csr"))
+
+
+@pytest.mark.parametrize("backend", list(SINGLE_BACKENDS))
+def test_single_precision_falls_back_to_double_where_it_fails(backend: str) -> None:
+    """A matrix singular to single precision is factorised again in double precision (at the
+    factorisation or at its first solve), and the next factorisation tries single again."""
+    A = _ill_conditioned(200)
+    x_ref = np.random.default_rng(0).standard_normal(200)
+    b = A @ x_ref
+    s = SINGLE_BACKENDS[backend](precision="single", residual_tol=None)
+    s.factor(A)
+    x = s.solve(b)
+    print(f"\n{backend}: fallbacks {s.stats.n_precision_fallback}, "
+          f"residual {rel_residual(A, x, b):.1e} (bound {SINGLE_PRECISION_BOUND:.0e})")  # fmt: skip
+    assert s.stats.n_precision_fallback == 1 and not s.single_precision
+    assert rel_residual(A, x, b) < 1e-12
+    assert np.linalg.norm(x - x_ref) <= 1e-5 * np.linalg.norm(x_ref)  # cond ~ 4e9
+    analyses = s.stats.n_analyse
+    G = saddle(5, 5, 7, 5, seed=7)  # a well-conditioned matrix: single precision again
+    s.factor(G)
+    g = np.ones(G.shape[0])
+    assert rel_residual(G, s.solve(g), g) < 1e-5
+    assert s.single_precision and s.stats.n_analyse == analyses + 1
+    assert s.stats.n_precision_fallback == 1
+    s.close()
+
+
+def test_auto_precision_follows_the_size(monkeypatch: pytest.MonkeyPatch) -> None:
+    A = saddle(5, 5, 7, 5, seed=7)  # 530 unknowns
+    s = SuperLUSolver(precision="auto")
+    s.factor(A)
+    assert not s.single_precision  # below AUTO_SINGLE_FROM
+    monkeypatch.setattr(linear, "AUTO_SINGLE_FROM", 500)
+    s.factor(new_values(A, 2))  # the wanted precision changed: a new analysis
+    assert s.single_precision and s.stats.n_analyse == 2
+    assert make_linear_solver("superlu", precision="single").precision is FactorPrecision.SINGLE
+    with pytest.raises(ValueError, match="unknown precision 'half'"):
+        SuperLUSolver(precision="half")
