@@ -108,7 +108,7 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--grid", type=int, nargs=3, default=(18, 18, 26), metavar="N")
     parser.add_argument("--multipliers", type=int, default=300)
-    parser.add_argument("--solves", type=int, default=3)
+    parser.add_argument("--solves", type=int, default=9)
     parser.add_argument(
         "--backends", nargs="+", default=[LinearSolverKind.PARDISO, LinearSolverKind.SUPERLU]
     )

@@ -20,7 +20,8 @@ Two backends exist: Intel MKL PARDISO through the ``pypardiso`` package (fast, m
 real analysis reuse) and SciPy's SuperLU (always available). :func:`make_linear_solver` picks one.
 
 Every solution is checked: a non-finite entry, or a relative residual
-``||A x - b|| / ||b||`` above the solver's ``residual_tol``, raises
+``||A x - b|| / ||b||`` above the solver's ``residual_tol`` (with single-precision factors:
+above the larger of it and :data:`SINGLE_PRECISION_BOUND`), raises
 :class:`~emcontact.errors.SolverError`, as does a singular factorisation.
 
 Both backends can factorise in single precision (:class:`FactorPrecision`): the factors take
@@ -538,9 +539,12 @@ class _DirectSolverBase:
             return "the solution contains non-finite values"
         if self.residual_tol is None:
             return None
+        bound = self.residual_tol  # single-precision factors: not below what they can reach
+        if self._single:
+            bound = max(bound, SINGLE_PRECISION_BOUND)
         worst = self._relative_residual(b, x)
-        if not worst <= self.residual_tol:
-            return f"relative residual {worst:.2e} exceeds {self.residual_tol:.1e}"
+        if not worst <= bound:
+            return f"relative residual {worst:.2e} exceeds {bound:.1e}"
         return None
 
 

@@ -585,6 +585,21 @@ def test_single_precision_falls_back_to_double_where_it_fails(backend: str) -> N
     s.close()
 
 
+@pytest.mark.parametrize("backend", list(SINGLE_BACKENDS))
+def test_single_precision_residual_check_bounds_by_what_single_precision_reaches(
+    backend: str,
+) -> None:
+    """The residual check of single-precision factors takes the larger of residual_tol and
+    SINGLE_PRECISION_BOUND: a tight residual_tol does not fail sound single solves."""
+    A = saddle(*SIZES["n~3100"], seed=7)
+    b = np.random.default_rng(3).standard_normal(A.shape[0])
+    s = SINGLE_BACKENDS[backend](precision="single", residual_tol=1e-12)
+    s.factor(A)
+    x = s.solve(b)
+    assert s.single_precision and 1e-12 < rel_residual(A, x, b) < SINGLE_PRECISION_BOUND
+    s.close()
+
+
 def test_auto_precision_follows_the_size(monkeypatch: pytest.MonkeyPatch) -> None:
     A = saddle(5, 5, 7, 5, seed=7)  # 530 unknowns
     s = SuperLUSolver(precision="auto")
