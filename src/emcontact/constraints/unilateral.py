@@ -102,6 +102,15 @@ class UnilateralConstraint(Constraint, Protocol):
         """Admissibility tolerance per row: Phi_A >= -tolerance_A counts as no penetration."""
         ...
 
+    def values_and_tolerances(
+        self, q: FloatArray, relative: float, *, rows: BoolArray | None = None
+    ) -> tuple[FloatArray, FloatArray]:
+        """:meth:`values` and :meth:`tolerance`, exact on the rows ``rows`` (None: all).
+
+        The other rows may be incomplete. *Shapes:* ``(n_rows,)`` each.
+        """
+        ...
+
     def gaps(self, q: FloatArray) -> FloatArray:
         """Physical normal gap per row (NaN where not evaluable). *Shape:* ``(n_rows,)``."""
         ...

@@ -122,6 +122,8 @@ class MortarContact3D(WeightedGapRows):
         # (q, per-pair weighted gaps, row weights) of the last two configurations evaluated
         self._eval_cache: list[tuple[FloatArray, FloatArray, FloatArray]] = []
         self._force_memo: _ForceMemo | None = None
+        # (q, pairs, their weighted gaps, row weights of those pairs) of the last subset
+        self._subset_eval: tuple[FloatArray, IntArray, FloatArray, FloatArray] | None = None
         self._pairs = pairs
         self._pair_keys = pairs[:, 0] * self._m.shape[0] + pairs[:, 1]
         nodes = np.concatenate([self._s[pairs[:, 0]], self._m[pairs[:, 1]]], axis=1)
@@ -240,9 +242,9 @@ class MortarContact3D(WeightedGapRows):
         g = self._remembered_force_rows(q_n, q_1, mode, sub)
         if g is None:
             ends = None
-            if mode is ForceMode.DISCRETE_GRADIENT:  # the end values of all pairs are kept
-                g_n, g_1 = self._evaluated(q_n)[0], self._evaluated(q_1)[0]
-                ends = (g_n, g_1) if sub is None else (g_n[sub], g_1[sub])
+            if mode is ForceMode.DISCRETE_GRADIENT:  # those at q_n are kept for all pairs
+                g_n, g_1 = self._evaluated(q_n)[0], self._evaluated_pairs(q_1, sub)[0]
+                ends = (g_n, g_1) if sub is None else (g_n[sub], g_1)
             g = force_rows(
                 mode, self._local_of(q_n, sub), self._local_of(q_1, sub),
                 lambda x: self._pair_values(x, sub), lambda x: self._pair_gradients(x, sub), 3,
@@ -343,6 +345,51 @@ class MortarContact3D(WeightedGapRows):
         w = rows_sum(d.sum(axis=2), self._pair_rows, self.n_rows)
         self._eval_cache = [(np.array(q, dtype=np.float64), g, w), *self._eval_cache[:1]]
         return g, w
+
+    def _evaluated_pairs(
+        self, q: FloatArray, sub: IntArray | None
+    ) -> tuple[FloatArray, FloatArray]:
+        """:meth:`_evaluated` for the pairs ``sub`` only (None: all pairs).
+
+        Returns their weighted gaps (*shape* ``(len(sub), 4)``) and the row weights summed over
+        them (*shape* ``(n_rows,)``, complete on the rows whose pairs are all in ``sub``). A
+        kept evaluation of all pairs at ``q`` serves; otherwise the pairs are segmented and the
+        last such subset is kept. Each pair is evaluated on its own and the row sums add in
+        the order of the pairs, so the values equal those of a full evaluation bit for bit on
+        those rows.
+        """
+        if sub is None:
+            return self._evaluated(q)
+        for q_kept, g, w in self._eval_cache:
+            if q_kept.shape == q.shape and np.array_equal(q_kept, q):
+                return g[sub], w
+        kept = self._subset_eval
+        if kept is not None and np.array_equal(kept[1], sub) and np.array_equal(kept[0], q):
+            return kept[2], kept[3]
+        try:
+            g, d, _ = mortar_pairs_3d(self._local_of(q, sub))
+        except SegmentationError as exc:
+            raise self._guard(exc, sub) from exc
+        w = rows_sum(d.sum(axis=2), self._pair_rows[sub], self.n_rows)
+        self._subset_eval = (np.array(q, dtype=np.float64), sub, g, w)
+        return g, w
+
+    def values_and_tolerances(
+        self, q: FloatArray, relative: float, *, rows: BoolArray | None = None
+    ) -> tuple[FloatArray, FloatArray]:
+        """Phi_A and the tolerances relative L D_A, from the pairs of ``rows`` only.
+
+        Exact (bit for bit those of :meth:`values` and :meth:`tolerance`) on the rows
+        ``rows``; the other rows may be incomplete. On the ``tori`` contact phase the pairs of
+        the enforced rows are about 40 % of the step's candidates and 40 % of its overlapping
+        pairs (3.6 ms against 8.9 ms per evaluation at t = 2.02). *Shapes:* ``(n_rows,)``.
+        """
+        if not self.has_pairs:
+            return np.zeros(self.n_rows), np.zeros(self.n_rows)
+        sub = self._subset(rows)
+        g, w = self._evaluated_pairs(q, sub)
+        pair_rows = self._pair_rows if sub is None else self._pair_rows[sub]
+        return rows_sum(g, pair_rows, self.n_rows), relative * self._L * w
 
     def weights(self, q: FloatArray) -> FloatArray:
         """D_A = sum_B D_AB: the overlap-weighted area of each row. *Shape:* ``(n_rows,)``.

@@ -99,6 +99,25 @@ class SurfaceRows:
         """Whether the step has any pair."""
         return bool(self._nodes.shape[0])
 
+    def values(self, q: FloatArray, t: float = 0.0) -> FloatArray:
+        """Phi_A per row. *Shape:* ``(n_rows,)``."""
+        raise NotImplementedError
+
+    def tolerance(self, q: FloatArray, relative: float) -> FloatArray:
+        """Admissibility tolerance per row. *Shape:* ``(n_rows,)``."""
+        raise NotImplementedError
+
+    def values_and_tolerances(
+        self, q: FloatArray, relative: float, *, rows: BoolArray | None = None
+    ) -> tuple[FloatArray, FloatArray]:
+        """:meth:`values` and :meth:`tolerance`, exact on the rows ``rows`` (None: all).
+
+        The other rows may be incomplete: a block whose values cost per pair evaluates only the
+        pairs of ``rows`` (the Newton iterations need the enforced rows alone). Here: both in
+        full. *Shapes:* ``(n_rows,)`` each.
+        """
+        return self.values(q), self.tolerance(q, relative)
+
     def _local(self, q: FloatArray) -> FloatArray:
         """Pair coordinates. *Shape:* ``(n_pairs, dim k)``."""
         return gather_pair_coordinates(q.reshape(-1, self._dim), self._nodes)
@@ -281,10 +300,6 @@ class WeightedGapRows(SurfaceRows):
 
     def weights(self, q: FloatArray) -> FloatArray:
         """D_A per row. *Shape:* ``(n_rows,)``."""
-        raise NotImplementedError
-
-    def values(self, q: FloatArray, t: float = 0.0) -> FloatArray:
-        """Phi_A per row. *Shape:* ``(n_rows,)``."""
         raise NotImplementedError
 
     def evaluable(self, q: FloatArray) -> BoolArray:

@@ -406,10 +406,11 @@ class Stepper:
             c = blk.constraint
             lk = lam_c[sl]
             need = act | (lk != 0.0)  # rows whose force or Jacobian row is used below
+            phi_c, tol_c = c.values_and_tolerances(q1, rel, rows=need)  # the pairs of need
             F = c.force_rows(q_n, q1, mode, rows=need)
             f_k += F.transpose_times(lk)
-            phis.append(c.values(q1)[act])
-            tols.append(c.tolerance(q1, rel)[act])  # rows in their own units (e.g. gap x length)
+            phis.append(phi_c[act])
+            tols.append(tol_c[act])  # rows in their own units (e.g. gap x length)
             if want_tangent:
                 blocks.append(_RowBlock(F, c.jacobian_rows(q1, rows=need), act))
                 # pattern by the enforced rows: the solver's analysis survives the first

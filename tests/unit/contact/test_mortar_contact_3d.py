@@ -109,6 +109,39 @@ def test_force_rows_of_a_subset_come_from_the_last_evaluation(
     assert len(calls) == n_calls + 3
 
 
+def test_values_and_tolerances_of_rows_segment_only_their_pairs(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """Phi and the tolerances of some rows from the pairs of those rows alone: bit for bit the
+    full evaluation's on those rows, fewer pairs segmented, and the discrete gradient's end
+    values at the same iterate taken from that evaluation."""
+    import emcontact.contact.mortar_contact_3d as module
+
+    segmented: list[int] = []
+    pairs = module.mortar_pairs_3d
+
+    def counted(local: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+        segmented.append(local.shape[0])
+        return pairs(local)
+
+    monkeypatch.setattr(module, "mortar_pairs_3d", counted)
+    rng = np.random.default_rng(8)
+    block, q = _two_boxes()
+    qn = q + 1e-3 * rng.standard_normal(q.size)
+    q1 = qn + 1e-3 * rng.standard_normal(q.size)
+    block.begin_step(qn, q1)
+    rows = np.zeros(block.n_rows, dtype=bool)
+    rows[[0, 1]] = True
+    phi, tol = block.values_and_tolerances(q1, 1e-10, rows=rows)
+    assert segmented == [len(block._subset(rows))] and segmented[0] < block._pairs.shape[0]
+    block.force_rows(qn, q1, ForceMode.DISCRETE_GRADIENT, rows=rows)
+    assert segmented[1:] == [block._pairs.shape[0]]  # only q_n (all pairs, kept for the step)
+    full_phi, full_tol = block.values(q1), block.tolerance(q1, 1e-10)
+    assert np.array_equal(phi[rows], full_phi[rows]) and np.array_equal(tol[rows], full_tol[rows])
+    everything = block.values_and_tolerances(q1, 1e-10)  # all rows: the kept full evaluation
+    assert np.array_equal(everything[0], full_phi) and np.array_equal(everything[1], full_tol)
+
+
 @pytest.mark.parametrize("seed", [0, 1, 2])
 def test_block_discrete_gradient_is_directional_and_momentum_free(seed: int) -> None:
     block, q = _two_boxes()
