@@ -9,6 +9,7 @@ from __future__ import annotations
 
 from pathlib import Path
 from types import SimpleNamespace
+from typing import Any
 
 import meshio
 import numpy as np
@@ -67,27 +68,39 @@ def test_values_jacobian_and_restricted_rows() -> None:
     assert np.abs(Fr[rows] - F[rows]).max() <= 1e-15 * np.abs(F).max()
 
 
+def _count_pairs_of(monkeypatch: pytest.MonkeyPatch, kernel: str) -> list[int]:
+    """Record how many pairs each call of a pair kernel of the 3D mortar block gets."""
+    import emcontact.contact.mortar_contact_3d as module
+
+    calls: list[int] = []
+    original = getattr(module, kernel)
+
+    def counted(local: np.ndarray) -> Any:
+        calls.append(local.shape[0])
+        return original(local)
+
+    monkeypatch.setattr(module, kernel, counted)
+    return calls
+
+
+def _stepped_boxes(seed: int) -> tuple[MortarContact3D, np.ndarray, np.ndarray]:
+    """The two boxes at a perturbed q_n and q_1 of a step that has begun."""
+    rng = np.random.default_rng(seed)
+    block, q = _two_boxes()
+    qn = q + 1e-3 * rng.standard_normal(q.size)
+    q1 = qn + 1e-3 * rng.standard_normal(q.size)
+    block.begin_step(qn, q1)
+    return block, qn, q1
+
+
 def test_force_rows_of_a_subset_come_from_the_last_evaluation(
     monkeypatch: pytest.MonkeyPatch,
 ) -> None:
     """Force rows asked for again at the same configurations, for a subset of the rows, are
     taken from the last evaluation: bit for bit those of a fresh block, without a new
     gradient evaluation; other configurations, modes or supersets are evaluated anew."""
-    import emcontact.contact.mortar_contact_3d as module
-
-    calls: list[int] = []
-    gradient = module.mortar_weighted_gap_gradient_3d
-
-    def counted(local: np.ndarray) -> np.ndarray:
-        calls.append(local.shape[0])
-        return gradient(local)
-
-    monkeypatch.setattr(module, "mortar_weighted_gap_gradient_3d", counted)
-    rng = np.random.default_rng(5)
-    block, q = _two_boxes()
-    qn = q + 1e-3 * rng.standard_normal(q.size)
-    q1 = qn + 1e-3 * rng.standard_normal(q.size)
-    block.begin_step(qn, q1)
+    calls = _count_pairs_of(monkeypatch, "mortar_weighted_gap_gradient_3d")
+    block, qn, q1 = _stepped_boxes(5)
     wide = np.zeros(block.n_rows, dtype=bool)
     wide[[0, 1, 4, 5]] = True
     narrow = np.zeros(block.n_rows, dtype=bool)
@@ -115,21 +128,8 @@ def test_values_and_tolerances_of_rows_segment_only_their_pairs(
     """Phi and the tolerances of some rows from the pairs of those rows alone: bit for bit the
     full evaluation's on those rows, fewer pairs segmented, and the discrete gradient's end
     values at the same iterate taken from that evaluation."""
-    import emcontact.contact.mortar_contact_3d as module
-
-    segmented: list[int] = []
-    pairs = module.mortar_pairs_3d
-
-    def counted(local: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-        segmented.append(local.shape[0])
-        return pairs(local)
-
-    monkeypatch.setattr(module, "mortar_pairs_3d", counted)
-    rng = np.random.default_rng(8)
-    block, q = _two_boxes()
-    qn = q + 1e-3 * rng.standard_normal(q.size)
-    q1 = qn + 1e-3 * rng.standard_normal(q.size)
-    block.begin_step(qn, q1)
+    segmented = _count_pairs_of(monkeypatch, "mortar_pairs_3d")
+    block, qn, q1 = _stepped_boxes(8)
     rows = np.zeros(block.n_rows, dtype=bool)
     rows[[0, 1]] = True
     phi, tol = block.values_and_tolerances(q1, 1e-10, rows=rows)
