@@ -48,6 +48,7 @@ class RunSettings:
         linear_solver: Linear solver backend name (``auto``, ``pardiso``, ``superlu``).
         factor_precision: Precision of its factors (``auto``, ``double``, ``single``; see
             :class:`~emcontact.solvers.linear.FactorPrecision`).
+        reproducible: PARDISO in its bit-for-bit reproducibility mode (slower solves).
         contact_tolerance: Relative gap tolerance of the KKT check (times the model size).
         max_active_set_iterations: Newton solves allowed to settle the active set per step.
         segmentation_times: Times at which the 3D mortar segmentation is written (at the first
@@ -66,6 +67,7 @@ class RunSettings:
     segmentation_times: tuple[float, ...] = ()
     adaptive: AdaptiveStepping | None = None
     factor_precision: str = "auto"
+    reproducible: bool = False
 
 
 @dataclass(frozen=True)
@@ -279,6 +281,7 @@ def run(
         size_hint=model.n_dofs + model.n_constraint_rows,
         residual_tol=None,
         precision=settings.factor_precision,
+        reproducible=settings.reproducible,
     )
     stepper = Stepper(
         model, scheme, solver, settings.newton,

@@ -335,6 +335,7 @@ def run_settings(scenario: Scenario) -> RunSettings:
         ),
         linear_solver=sol.linear_solver.value,
         factor_precision=sol.factor_precision.value,
+        reproducible=sol.reproducible,
         contact_tolerance=sol.contact_tolerance,
         max_active_set_iterations=sol.max_active_set_iterations,
         adaptive=adaptive,

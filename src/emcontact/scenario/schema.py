@@ -409,6 +409,11 @@ class SolverSpec:
             that is singular in single precision, or whose first solve misses 1e-4 relative,
             is repeated in double precision. ``auto``: single for Newton matrices of 20 000
             unknowns or more, double below.
+        reproducible: Run PARDISO in its conditional numerical reproducibility mode: the same
+            results bit for bit from run to run on the same machine and thread count (its
+            parallel factorisation and substitutions otherwise differ at rounding level, and a
+            long run may take another path), with substitutions about twice as slow. SuperLU
+            is always reproducible.
     """
 
     linear_solver: LinearSolverChoice = LinearSolverChoice.AUTO
@@ -420,6 +425,7 @@ class SolverSpec:
     contact_tolerance: float = 1e-10
     reuse_factorisation: bool = True
     factor_precision: FactorPrecisionChoice = FactorPrecisionChoice.AUTO
+    reproducible: bool = False
 
     def __post_init__(self) -> None:
         _set(
@@ -448,10 +454,9 @@ class SolverSpec:
             "contact_tolerance",
             check_float(self.contact_tolerance, "contact_tolerance", gt=0.0, lt=1.0),
         )
-        if not isinstance(self.reuse_factorisation, bool):
-            raise bad_value(
-                "reuse_factorisation", "expected true or false", self.reuse_factorisation
-            )
+        for name in ("reuse_factorisation", "reproducible"):
+            if not isinstance(getattr(self, name), bool):
+                raise bad_value(name, "expected true or false", getattr(self, name))
 
 
 # --------------------------------------------------------------------------------------------

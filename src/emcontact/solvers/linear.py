@@ -650,6 +650,23 @@ solver's time 2.8 s instead of 3.2 s, 1 % more Newton iterations (other pivots),
 energy error (2.4e-13)."""
 
 
+def _mkl_threads(ps: Any) -> int:
+    """The number of threads MKL will use, for PARDISO's CNR mode (0, CNR off, if unknown).
+
+    With ``iparm[33]`` set to it, PARDISO's parallel factorisation and substitutions give the
+    same results bit for bit from run to run (on the same machine with the same thread count).
+    Without it, four factorisations of a tori Newton matrix in one process gave solutions that
+    differed by up to 2.4e-15, and 8 contact steps of the full model from one checkpoint ended
+    1e-13 apart from run to run (bit for bit equal with it). It costs time in the
+    substitutions: on those 8 steps the solves took 1.18-1.38 s against 0.60-0.66 s without
+    it, the factorisation about as long (0.65-0.69 against 0.53-0.72 s).
+    """
+    try:
+        return max(0, int(ps.libmkl.MKL_Get_Max_Threads()))
+    except (AttributeError, TypeError, ValueError, OSError):
+        return 0
+
+
 def _pardiso_iparm() -> NDArray[np.int32]:
     """PARDISO control parameters for real non-symmetric saddle-point matrices (0-based)."""
     iparm = np.zeros(64, dtype=np.int32)
@@ -793,6 +810,9 @@ class PardisoSolver(_DirectSolverBase):
             the residual check (the non-finite check stays).
         precision: Precision of the factors (:class:`FactorPrecision`; PARDISO ``iparm[27]``,
             set at each analysis).
+        reproducible: PARDISO's conditional numerical reproducibility mode (``iparm[33]``, with
+            MKL's thread count): the same results bit for bit from run to run, with slower
+            substitutions (about 2x on the tori matrix); see :func:`_mkl_threads`.
 
     Raises:
         SolverError: pypardiso is not installed or MKL cannot be loaded.
@@ -805,6 +825,7 @@ class PardisoSolver(_DirectSolverBase):
         *,
         residual_tol: float | None = DEFAULT_RESIDUAL_TOL,
         precision: FactorPrecision | str = FactorPrecision.DOUBLE,
+        reproducible: bool = False,
     ) -> None:
         super().__init__(residual_tol=residual_tol, precision=precision)
         _locate_mkl_rt()  # before the import: importing pypardiso creates a solver already
@@ -824,6 +845,8 @@ class PardisoSolver(_DirectSolverBase):
             ) from exc
         ps.set_matrix_type(11)
         ps.iparm[:] = _pardiso_iparm()
+        if reproducible:  # conditional numerical reproducibility (CNR)
+            ps.iparm[33] = _mkl_threads(ps)
         ps.perm = np.zeros(1, dtype=np.int32)
         self._ps: Any = ps
         self._args = _PardisoArgs(ps)  # holds the analysed pattern's one-based index arrays
@@ -955,6 +978,7 @@ def make_linear_solver(
     residual_tol: float | None = DEFAULT_RESIDUAL_TOL,
     size_hint: int | None = None,
     precision: FactorPrecision | str = FactorPrecision.DOUBLE,
+    reproducible: bool = False,
 ) -> SparseDirectSolver:
     """Create a sparse direct solver.
 
@@ -969,6 +993,8 @@ def make_linear_solver(
         size_hint: Expected number of unknowns (used by ``"auto"`` only).
         precision: Precision of the factors (:class:`FactorPrecision`; ``"auto"`` decides
             from each matrix's size).
+        reproducible: PARDISO in its reproducibility mode (SuperLU is sequential and always
+            reproducible).
 
     Returns:
         A fresh solver object.
@@ -986,7 +1012,9 @@ def make_linear_solver(
         use_pardiso = not small and pardiso_available()
         k = LinearSolverKind.PARDISO if use_pardiso else LinearSolverKind.SUPERLU
     if k is LinearSolverKind.PARDISO:
-        return PardisoSolver(residual_tol=residual_tol, precision=precision)
+        return PardisoSolver(
+            residual_tol=residual_tol, precision=precision, reproducible=reproducible
+        )
     return SuperLUSolver(residual_tol=residual_tol, precision=precision)
 
 

@@ -80,6 +80,18 @@ def test_factor_precision_key_is_checked_and_passed_to_the_run() -> None:
     assert run_settings(scenario_from_dict(d)).factor_precision == "single"
 
 
+def test_reproducible_key_is_a_boolean_passed_to_the_run() -> None:
+    d = scenario_to_dict(load_scenario("free_flight_2d"))
+    assert d["solver"]["reproducible"] is False  # the default
+    d["solver"]["reproducible"] = 1
+    with pytest.raises(ScenarioError) as err:
+        scenario_from_dict(d)
+    assert err.value.key == "solver.reproducible"
+    assert "expected true or false" in str(err.value)
+    d["solver"]["reproducible"] = True
+    assert run_settings(scenario_from_dict(d)).reproducible is True
+
+
 def test_reuse_factorisation_key_is_a_boolean_passed_to_newton() -> None:
     d = scenario_to_dict(load_scenario("free_flight_2d"))
     assert d["solver"]["reuse_factorisation"] is True  # the default

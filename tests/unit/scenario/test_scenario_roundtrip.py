@@ -135,7 +135,7 @@ def test_to_dict_writes_every_default(tmp_path: Path) -> None:
     }  # fmt: skip
     assert set(d["solver"]) == {
         "linear_solver", "residual_tolerance", "increment_tolerance", "max_iterations",
-        "max_step_cuts", "reuse_factorisation", "factor_precision",
+        "max_step_cuts", "reuse_factorisation", "factor_precision", "reproducible",
     }  # fmt: skip
     body = d["body"][0]
     assert set(body) == {

@@ -611,3 +611,23 @@ def test_auto_precision_follows_the_size(monkeypatch: pytest.MonkeyPatch) -> Non
     assert make_linear_solver("superlu", precision="single").precision is FactorPrecision.SINGLE
     with pytest.raises(ValueError, match="unknown precision 'half'"):
         SuperLUSolver(precision="half")
+
+
+@pytest.mark.parametrize("precision", ["double", "single"])
+def test_pardiso_reproducible_mode_repeats_its_results_bit_for_bit(precision: str) -> None:
+    """With ``reproducible``, PARDISO runs in its CNR mode with MKL's thread count, and
+    repeated factorisations and solves of one matrix give the same bits."""
+    pytest.importorskip("pypardiso")
+    A = saddle(18, 18, 20, 200, seed=4)  # 19 640 unknowns: big enough for parallel fronts
+    b = np.random.default_rng(6).standard_normal(A.shape[0])
+    xs = []
+    for _ in range(3):
+        s = make_linear_solver("pardiso", precision=precision, reproducible=True)
+        assert isinstance(s, PardisoSolver) and s._ps.iparm[33] >= 1
+        s.factor(A)
+        xs.append(s.solve(b))
+        s.close()
+    assert all(np.array_equal(xs[0], x) for x in xs[1:])
+    default = make_linear_solver("pardiso")
+    assert isinstance(default, PardisoSolver) and default._ps.iparm[33] == 0  # off by default
+    default.close()
