@@ -335,9 +335,9 @@ class MortarContact3D(WeightedGapRows):
         forgets them. Each pair is evaluated on its own, so a subset of these values equals
         an evaluation of that subset bit for bit.
         """
-        for q_kept, g, w in self._eval_cache:
-            if q_kept.shape == q.shape and np.array_equal(q_kept, q):
-                return g, w
+        kept = self._kept_evaluation(q)
+        if kept is not None:
+            return kept
         try:
             g, d, _ = mortar_pairs_3d(self._local(q))
         except SegmentationError as exc:
@@ -345,6 +345,13 @@ class MortarContact3D(WeightedGapRows):
         w = rows_sum(d.sum(axis=2), self._pair_rows, self.n_rows)
         self._eval_cache = [(np.array(q, dtype=np.float64), g, w), *self._eval_cache[:1]]
         return g, w
+
+    def _kept_evaluation(self, q: FloatArray) -> tuple[FloatArray, FloatArray] | None:
+        """The kept evaluation of all pairs at ``q`` (see :meth:`_evaluated`), or None."""
+        for q_kept, g, w in self._eval_cache:
+            if q_kept.shape == q.shape and np.array_equal(q_kept, q):
+                return g, w
+        return None
 
     def _evaluated_pairs(
         self, q: FloatArray, sub: IntArray | None
@@ -360,9 +367,9 @@ class MortarContact3D(WeightedGapRows):
         """
         if sub is None:
             return self._evaluated(q)
-        for q_kept, g, w in self._eval_cache:
-            if q_kept.shape == q.shape and np.array_equal(q_kept, q):
-                return g[sub], w
+        full = self._kept_evaluation(q)
+        if full is not None:
+            return full[0][sub], full[1]
         kept = self._subset_eval
         if kept is not None and np.array_equal(kept[1], sub) and np.array_equal(kept[0], q):
             return kept[2], kept[3]

@@ -499,24 +499,31 @@ class _DirectSolverBase:
         self.stats.t_analyse += dt
         return dt
 
-    def _refactor_in_double(self) -> None:
-        """Analyse and factorise the current matrix again in double precision.
+    def _analyse_and_factor_again(self) -> None:
+        """Analyse the current matrix with its own values and factorise it again (in a solve).
 
-        The time is booked as analysis and factorisation, not as solve; the next
-        :meth:`factor` returns to single precision (with a new analysis).
+        The time is booked as analysis and factorisation, not as solve.
         """
         A = self._A
         assert A is not None
-        self._single = False
         t_an = self._analyse_prepared(A)
         t0 = time.perf_counter()
+        self._A = None
         self.stats.factor_nnz = self._do_factor(A)
         self._A = A
         t_fa = time.perf_counter() - t0
         self.stats.n_factor += 1
-        self.stats.n_precision_fallback += 1
         self.stats.t_factor += t_fa
         self.stats.t_solve -= t_an + t_fa
+
+    def _refactor_in_double(self) -> None:
+        """Analyse and factorise the current matrix again in double precision.
+
+        The next :meth:`factor` returns to single precision (with a new analysis).
+        """
+        self._single = False
+        self._analyse_and_factor_again()
+        self.stats.n_precision_fallback += 1
 
     def _relative_residual(self, b: FloatArray, x: FloatArray) -> float:
         """Largest ``||A x - b|| / ||b||`` over the columns (``||A x||`` where ``b`` = 0).
@@ -919,18 +926,7 @@ class PardisoSolver(_DirectSolverBase):
         analysed = self._analysed
         if analysed is not None and np.array_equal(self._A.data, analysed.data):
             return False
-        # Re-analyse with the current values and factorise again; the time is booked as
-        # analysis and factorisation, not as solve.
-        A = self._A
-        t_an = self._analyse_prepared(A)
-        t0 = time.perf_counter()
-        self._A = None
-        self.stats.factor_nnz = self._do_factor(A)
-        self._A = A
-        t_fa = time.perf_counter() - t0
-        self.stats.n_factor += 1
-        self.stats.t_factor += t_fa
-        self.stats.t_solve -= t_an + t_fa
+        self._analyse_and_factor_again()  # with the current values
         return True
 
     def _do_release(self) -> None:
