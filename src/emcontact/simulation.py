@@ -287,6 +287,12 @@ def run(
         model, scheme, solver, settings.newton,
         contact_tolerance=settings.contact_tolerance,
         max_active_set_iterations=settings.max_active_set_iterations,
+        mass_solver=make_linear_solver(
+            settings.linear_solver,
+            size_hint=model.n_dofs + model.n_constraint_rows,
+            residual_tol=None,
+            reproducible=settings.reproducible,
+        ),
     )  # fmt: skip
     asm = stepper.assembler
     dt, end, rule = settings.time_step, settings.end_time, settings.adaptive

@@ -209,11 +209,13 @@ def test_single_precision_factors_give_the_double_precision_steps(
     factors, with the same active sets and positions to the Newton tolerance."""
     precisions: list[bool] = []
     factor = linear._DirectSolverBase.factor
+    mass = build(load_scenario("tori", overrides=COARSE_TORI)).model.mass
 
     def recorded(self: Any, A: Any, **kwargs: Any) -> None:
         factor(self, A, **kwargs)
-        if A.shape[0] > 100:  # not the smoke test of pardiso_available()
-            precisions.append(self.single_precision)
+        is_mass = A.shape == mass.shape and A.nnz == mass.nnz and np.array_equal(A.data, mass.data)
+        if A.shape[0] > 100 and not is_mass:  # not the smoke test of pardiso_available(), nor
+            precisions.append(self.single_precision)  # the mass system of the impact update
 
     monkeypatch.setattr(linear._DirectSolverBase, "factor", recorded)
     runs, used = {}, {}
@@ -298,6 +300,42 @@ def test_contact_steps_on_a_held_factorisation_match_fresh_factorisations(
     assert any(refreshed)  # held rows of an earlier step were refreshed
     assert dq <= 1e-8
     assert dE <= 1e-8 and dL <= 1e-10 and dJ <= 1e-10
+
+
+def test_a_late_active_set_check_frees_newton_from_a_wrong_set(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """The coarse tori (26 x 10 cells) at t = 2.5825: the one active row belongs to a node
+    whose body is leaving the contact, and with its gap held at zero Newton cycles between two
+    iterates (the run stopped there, after four step cuts, before the late check of the active
+    set). The check at iteration ``ACTIVE_SET_LATE_CHECK`` drops the row (its multiplier is
+    tensile) and the run goes on, conserving as before."""
+    late: list[int] = []
+    attempt = stepper_module.Stepper._newton_attempt
+
+    def recorded(self: Any, *args: Any) -> Any:
+        sol = attempt(self, *args)
+        if not sol.settled and sol.iterations >= stepper_module.ACTIVE_SET_LATE_CHECK:
+            late.append(sol.iterations)  # stopped by the late check: the set changed
+        return sol
+
+    monkeypatch.setattr(stepper_module.Stepper, "_newton_attempt", recorded)
+    overrides = [*COARSE_TORI_26, "simulation.end_time=2.62"]
+    res = simulate(load_scenario("tori", overrides=overrides))
+    assert res.completed, res.message
+    h = res.history
+    dE, dL, dJ = _errors(h)
+    min_gap = float(np.nanmin(h["min_gap"]))
+    print(
+        f"\ncoarse tori (26 x 10) to t = {res.final_state.t:.4g}: {len(late)} solve(s) stopped "
+        f"by the late active-set check (after {late} iterations), {int(h['step_cuts'].sum())} "
+        f"step cuts; energy {dE:.1e} (tol 1e-8), L {dL:.1e}, J {dJ:.1e} (tol 1e-10), min gap "
+        f"{min_gap:.1e} (tol {-1e-8 * 24.0:.1e})"
+    )
+    assert res.final_state.t >= 2.62 - 1e-9
+    assert late  # the set changed at a late check
+    assert dE <= 1e-8 and dL <= 1e-10 and dJ <= 1e-10
+    assert min_gap >= -1e-8 * 24.0
 
 
 @pytest.mark.parametrize("method", ["mortar", "node_to_segment"])

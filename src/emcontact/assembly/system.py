@@ -98,6 +98,8 @@ class InternalForceAssembler:
             self.layouts.append(
                 BodyLayout(tiles, cell_dofs, offsets, b.mesh.n_cells >= PARALLEL_MIN_CELLS)
             )
+        # the last force-only evaluation: (mode, u_a, u_b, f)
+        self._last_force: tuple[ForceMode, FloatArray, FloatArray, FloatArray] | None = None
 
     def assemble(
         self,
@@ -120,7 +122,20 @@ class InternalForceAssembler:
             (f *shape* ``(n_dofs,)``, K (or ``w K + c B``) ``(n_dofs, n_dofs)`` CSR or None,
             first inverted cell or None). K is reused by the next call; with ``combine`` the
             matrix's values are ``combine.out``, which the assembler does not keep.
+
+        A force-only call at the mode and displacements of the last force-only call returns
+        (a copy of) its force without evaluating the cells again: a Newton solve of the
+        active-set loop that stops where the set changes leaves the next solve its iterate.
         """
+        last = self._last_force
+        if (
+            not want_tangent
+            and last is not None
+            and last[0] is mode
+            and np.array_equal(last[2], u_b)
+            and np.array_equal(last[1], u_a)
+        ):
+            return last[3].copy(), None, None
         dim = self.model.dim
         ua = u_a.reshape(-1, dim)
         ub = u_b.reshape(-1, dim)
@@ -148,6 +163,7 @@ class InternalForceAssembler:
             if bad.size:
                 return f, None, InvertedCell(b.name, int(bad[0]))
         if not want_tangent:
+            self._last_force = (mode, u_a.copy(), u_b.copy(), f.copy())
             return f, None, None
         if combine is None:
             return f, self._matrix, None

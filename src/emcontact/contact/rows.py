@@ -314,10 +314,16 @@ class WeightedGapRows(SurfaceRows):
         return relative * self._L * self.weights(q)
 
     def gaps(self, q: FloatArray) -> FloatArray:
-        """Averaged gap Phi_A / D_A (NaN where D_A = 0)."""
+        """Averaged gap Phi_A / D_A of the evaluable rows (NaN for the others).
+
+        A sliver row (:meth:`evaluable`) is never enforced, and its average is one of rounding
+        noise: on the coarse ``tori`` (26 x 10 cells) at t = 3.33 a row with D_A = 3e-17 of
+        its tributary area had Phi_A = -2e-14, an average of -1.96, while the smallest average
+        of the evaluable rows was -2e-16.
+        """
         d = self.weights(q)
         out = np.full(self.n_rows, np.nan)
-        ok = d > 0.0
+        ok = d > self.SLIVER * self._tributary
         out[ok] = self.values(q)[ok] / d[ok]
         return out
 

@@ -23,7 +23,6 @@ from dataclasses import dataclass
 
 import numpy as np
 import scipy.sparse as sp
-import scipy.sparse.linalg as spla
 from numpy.typing import NDArray
 
 from emcontact._typing import BoolArray, FloatArray, IntArray
@@ -42,7 +41,7 @@ from emcontact.integrators.base import Scheme, State, StepCoefficients
 from emcontact.integrators.residual import newton_residual
 from emcontact.model import Model
 from emcontact.solvers.bordered import BorderedSystem
-from emcontact.solvers.linear import SparseDirectSolver
+from emcontact.solvers.linear import LinearSolverKind, SparseDirectSolver, make_linear_solver
 from emcontact.solvers.newton import (
     REUSE_CONTRACTION,
     REUSE_CONTRACTION_ROWS,
@@ -97,6 +96,15 @@ or 1; on the first 26 contact steps 285 with 1e-2 and 274 with 1e-1."""
 ACTIVE_SET_CHECK_GAP = 1e5
 """The gap bound of that check, in units of the rows' tolerances (gaps within about 1e-5 of the
 model size)."""
+
+ACTIVE_SET_LATE_CHECK = 6
+"""A solve that has not met the bounds of :data:`ACTIVE_SET_CHECK` after this many iterations
+checks the active set there anyway (once per solve, as the early check). A wrong set can keep
+Newton from converging at all: on the coarse ``tori`` (26 x 10 cells) at t = 2.5825 the single
+active row belonged to a node whose body was leaving the contact; with its gap held at zero,
+full Newton cycled between two iterates (weighted gap +36.7 and -20.2, multiplier -147 and
+-297, the mortar integral not smooth across them) and the step failed down to dt/16. Its
+multiplier is tensile at every iterate, so the check drops the row and the step converges."""
 
 
 _CsrPlan = tuple[int, IntArray, IntArray, IntArray, IntArray, NDArray[np.int32], NDArray[np.int32]]
@@ -170,6 +178,7 @@ MAX_REFRESH = 160
 """At most this many columns (held plus wanted rows) for a refreshing border; with more, the
 step keeps the held rows' values (and :data:`MAX_BORDER` applies)."""
 
+
 ReuseKey = tuple[float, float, float]
 """(c_M, w, s) of a factored Newton matrix: its coefficients and its multiplier scale."""
 
@@ -188,6 +197,27 @@ def _norm(x: FloatArray) -> float:
 def _close(a: float, b: float) -> bool:
     """Equal up to rounding-level differences (relative 1e-8)."""
     return abs(a - b) <= 1e-8 * max(abs(a), abs(b))
+
+
+_SparseRow = tuple[NDArray[np.int32], FloatArray]
+"""One row of a CSR matrix: its column indices and values, in the matrix's order."""
+
+
+def _row_of(M: sp.csr_matrix, r: int) -> _SparseRow:
+    """Row ``r`` of ``M`` (copies)."""
+    a, b = M.indptr[r], M.indptr[r + 1]
+    return M.indices[a:b].copy(), M.data[a:b].copy()
+
+
+def _stacked(rows: list[_SparseRow], n: int) -> sp.csr_matrix:
+    """The CSR matrix ``(len(rows), n)`` with the given rows (the values of ``sp.vstack``)."""
+    if not rows:
+        return sp.csr_matrix((0, n))
+    indptr = np.zeros(len(rows) + 1, dtype=np.int32)
+    indptr[1:] = np.cumsum([r[0].shape[0] for r in rows])
+    indices = np.concatenate([r[0] for r in rows])
+    data = np.concatenate([r[1] for r in rows])
+    return sp.csr_matrix((data, indices, indptr), shape=(len(rows), n))
 
 
 def _coo_parts(M: sp.spmatrix | Triplets) -> tuple[np.ndarray, np.ndarray, FloatArray]:
@@ -218,8 +248,13 @@ class Stepper:
         assembler: InternalForceAssembler | None = None,
         contact_tolerance: float = 1e-10,
         max_active_set_iterations: int = 25,
+        mass_solver: SparseDirectSolver | None = None,
     ) -> None:
-        """Prepare buffers: mass values on the stiffness pattern, scales."""
+        """Prepare buffers: mass values on the stiffness pattern, scales.
+
+        ``mass_solver`` factorises the (constant) mass system of the impact velocity update
+        once, at its first use (None: SuperLU).
+        """
         self.model = model
         self.scheme = scheme
         self.solver = linear_solver
@@ -240,7 +275,8 @@ class Stepper:
         _, K0, _ = self.assembler.assemble(ForceMode.ENDPOINT, u0, u0, True)
         assert K0 is not None
         self._k_scale = float(np.abs(K0.diagonal()).max(initial=0.0)) * np.sqrt(model.n_dofs)
-        self._mass_lu: spla.SuperLU | None = None
+        self._mass_solver = mass_solver
+        self._mass_factored = False
         self._X = model.reference.ravel()
         # two value buffers of the Newton matrix w K + c_M M (steps without enforced rows):
         # one may be held by the solver's factorisation, the next matrix goes into the other
@@ -260,7 +296,7 @@ class Stepper:
         # object is _border_owner): contact row id -> (F_E row, G_E row, solved column) for
         # added rows, -> solved column for dropped ones
         self._border_owner: sp.csr_matrix | None = None
-        self._border_added: dict[int, tuple[sp.csr_matrix, sp.csr_matrix, FloatArray | None]] = {}
+        self._border_added: dict[int, tuple[_SparseRow, _SparseRow, FloatArray | None]] = {}
         self._border_dropped: dict[int, FloatArray] = {}
         # the columns that drop every held row, for the factorisation _drops_owner
         self._drops_owner: sp.csr_matrix | None = None
@@ -452,17 +488,16 @@ class Stepper:
             if not new.any():
                 continue
             c = blk.constraint
-            sel = np.flatnonzero(new)
-            F = sp.csr_matrix(c.force_rows(q_n, q1, mode, rows=new).tocoo())[sel]
-            G = sp.csr_matrix(c.jacobian_rows(q1, rows=new).tocoo())[sel]
-            for j, row in enumerate(sl.start + sel):
-                self._border_added[int(row)] = (F[j], G[j], None)
+            F = sp.csr_matrix(c.force_rows(q_n, q1, mode, rows=new).tocoo())
+            G = sp.csr_matrix(c.jacobian_rows(q1, rows=new).tocoo())
+            for k in np.flatnonzero(new).tolist():
+                self._border_added[sl.start + k] = (_row_of(F, k), _row_of(G, k), None)
         n = self.model.n_dofs
         add_ids = [int(i) for i in np.flatnonzero(added)]
         drop_ids = [int(i) for i in np.flatnonzero(dropped)]
         entries = [self._border_added[i] for i in add_ids]
-        F_E = sp.vstack([e[0] for e in entries], format="csr") if entries else sp.csr_matrix((0, n))
-        G_E = sp.vstack([e[1] for e in entries], format="csr") if entries else sp.csr_matrix((0, n))
+        F_E = _stacked([e[0] for e in entries], n)
+        G_E = _stacked([e[1] for e in entries], n)
         if self._refresh_rows:  # every held row is dropped: the columns of the held matrix
             drops = self._held_drop_columns()
             known = [e[2] for e in entries] + [drops[:, j] for j in range(len(drop_ids))]
@@ -499,7 +534,7 @@ class Stepper:
         held = self.solver.factored_matrix
         if self._drops_owner is not held or self._drops is None:
             n, h = self.model.n_dofs, int(self._reuse_active.sum())
-            U = np.zeros((n + h, h))
+            U = np.zeros((n + h, h), order="F")  # columns contiguous, as the border's
             U[n + np.arange(h), np.arange(h)] = -1.0
             self._drops = np.asarray(self.solver.solve(U)) if h else np.zeros((n + h, 0))
             self._drops_owner = held
@@ -725,12 +760,10 @@ class Stepper:
                 )
                 if (res_ok or stalled) and phi_ok and inc_ok:
                     break
-                if (
-                    set_check is not None
-                    and it > 0
-                    and R_norm <= ACTIVE_SET_CHECK * f_ref
-                    and (not m or bool(np.all(np.abs(phi) <= ACTIVE_SET_CHECK_GAP * phi_tol)))
-                ):
+                near = R_norm <= ACTIVE_SET_CHECK * f_ref and (
+                    not m or bool(np.all(np.abs(phi) <= ACTIVE_SET_CHECK_GAP * phi_tol))
+                )
+                if set_check is not None and it > 0 and (near or it >= ACTIVE_SET_LATE_CHECK):
                     check, set_check = set_check, None  # once per solve
                     if check(q1, lam_c):
                         work = float((f_ext + f_b) @ d)
@@ -818,15 +851,22 @@ class Stepper:
         u = M^-1 w without supports; held and prescribed dofs get no kick.
         """
         n = self.model.n_dofs
-        if self._mass_lu is None:
+        if not self._mass_factored:
             if self.model.constraints:
                 G = sp.vstack([c.jacobian(self.model.q0, 0.0) for c in self.model.constraints])
-                A = sp.bmat([[self.model.mass, G.T], [G, None]], format="csc")
+                A = sp.bmat([[self.model.mass, G.T], [G, None]], format="csr")
             else:
-                A = self.model.mass.tocsc()
-            self._mass_lu = spla.splu(A)
+                A = sp.csr_matrix(self.model.mass)
+            if self._mass_solver is None:
+                self._mass_solver = make_linear_solver(LinearSolverKind.SUPERLU, residual_tol=None)
+            try:
+                self._mass_solver.factor(A)
+            except SolverError as exc:
+                raise StepFailedError(f"the mass system of the impact update: {exc}") from exc
+            self._mass_factored = True
+        assert self._mass_solver is not None
         rhs = np.concatenate([w, np.zeros(self.model.n_constraint_rows)])
-        return np.asarray(self._mass_lu.solve(rhs)[:n])
+        return np.asarray(self._mass_solver.solve(rhs)[:n])
 
     def _restore_impact_energy(
         self, q1: FloatArray, v1: FloatArray, lam_c: FloatArray, phi_n: FloatArray,

@@ -129,7 +129,8 @@ class BorderedSystem:
         if known is not None and len(known) != k:
             raise ValueError(f"{len(known)} known columns for a border of {k}")
         todo = np.array([j for j in range(k) if known is None or known[j] is None], dtype=np.int64)
-        U = np.zeros((n + h, todo.size))
+        # column-major: each column of U and W is contiguous (copied in and out whole)
+        U = np.zeros((n + h, todo.size), order="F")
         new_added = todo[todo < e]
         if new_added.size:
             B = sp.csc_matrix(added_columns)[:, new_added]
@@ -139,7 +140,7 @@ class BorderedSystem:
         W_new = np.asarray(solve(U)) if todo.size else np.zeros((n + h, 0))
         if W_new.shape != (n + h, todo.size):
             raise ValueError(f"solve returned shape {W_new.shape}, expected {(n + h, todo.size)}")
-        W = np.empty((n + h, k))
+        W = np.empty((n + h, k), order="F")
         W[:, todo] = W_new
         for j in range(k):
             if known is not None and known[j] is not None:

@@ -193,7 +193,8 @@ class SparseDirectSolver(Protocol):
             b: Right-hand side(s), shape (n,) or (n, k).
 
         Returns:
-            The solution, same shape as ``b``.
+            The solution, same shape as ``b`` (several right-hand sides: column-major, each
+            solution column contiguous).
 
         Raises:
             SolverError: No factorisation yet, or the solution is non-finite or inaccurate
@@ -916,7 +917,8 @@ class PardisoSolver(_DirectSolverBase):
             return np.zeros(b.shape, dtype=np.float64)
         error = self._args.call(_PHASE_SOLVE, n, self._a, rhs, x, nrhs)
         self._check(error, "solve (phase 33)")
-        return np.ascontiguousarray(x, dtype=np.float64)
+        # the columns stay contiguous (column-major): the bordered systems store them so
+        return np.asarray(x, dtype=np.float64, order="F")
 
     def _retry_after_bad_solution(self) -> bool:
         if self._A is None:

@@ -182,3 +182,37 @@ def test_combined_assembly_is_the_newton_matrix(dim, rng) -> None:
     assert np.array_equal(A.indices, K_plain.indices) and np.array_equal(A.indptr, K_plain.indptr)
     # the assembler's own tangent buffer is left as it was
     assert np.array_equal(K.data, K_plain.data)
+
+
+def test_a_repeated_force_only_call_returns_the_same_force(monkeypatch, rng) -> None:
+    """The force of the last force-only call is returned again (a copy) for the same mode and
+    displacements, and evaluated afresh when any of them changes."""
+    import emcontact.assembly.system as system
+
+    model = _model(3, "neo_hookean")
+    asm = InternalForceAssembler(model)
+    n = model.n_dofs
+    ua, ub = 1e-2 * rng.standard_normal(n), 1e-2 * rng.standard_normal(n)
+    mode = ForceMode.DISCRETE_GRADIENT
+    changed = ((ForceMode.MIDPOINT, ua, ub), (mode, ua, ub + 1e-9), (mode, ua + 1e-9, ub))
+    fresh = [InternalForceAssembler(model).assemble(*args, False)[0] for args in changed]
+    calls: list[int] = []
+    kernel = system.assemble_cells
+
+    def counted(*args, **kwargs):
+        calls.append(1)
+        return kernel(*args, **kwargs)
+
+    monkeypatch.setattr(system, "assemble_cells", counted)
+    f1, K, bad = asm.assemble(mode, ua, ub, False)
+    assert K is None and bad is None and len(calls) == 1
+    f1_kept = f1.copy()
+    f1[:] = 0.0  # the caller's array is its own
+    f2, _, _ = asm.assemble(mode, ua.copy(), ub.copy(), False)
+    assert len(calls) == 1 and np.array_equal(f2, f1_kept)
+    for args, expected in zip(changed, fresh, strict=True):
+        f3, _, _ = asm.assemble(*args, False)
+        assert np.array_equal(f3, expected)
+    assert len(calls) == 4
+    f4, K4, _ = asm.assemble(mode, ua + 1e-9, ub, True)  # a tangent is always assembled
+    assert K4 is not None and len(calls) == 5 and np.array_equal(f4, f3)
