@@ -125,6 +125,13 @@ class BorderedSystem:
         self._added_rows_pos = np.searchsorted(rows, added)
         self._dropped = n + dropped_pos  # their multiplier positions in y
         self._C_E = sp.csr_matrix(added_rows)
+        # C_E on the columns it has entries in (the contact dofs): V Y gathers those rows of Y
+        C = self._C_E
+        self._C_cols = np.unique(C.indices)
+        self._C_compact = sp.csr_matrix(
+            (C.data, np.searchsorted(self._C_cols, C.indices), C.indptr),
+            shape=(C.shape[0], self._C_cols.size),
+        )
         k = e + dropped_pos.size
         if known is not None and len(known) != k:
             raise ValueError(f"{len(known)} known columns for a border of {k}")
@@ -184,7 +191,7 @@ class BorderedSystem:
 
     def _apply_V(self, Y: FloatArray) -> FloatArray:
         """V Y for one vector ``(n + h,)`` or the columns of ``(n + h, k)``."""
-        top = self._C_E @ Y[: self._n]
+        top = self._C_compact @ Y[self._C_cols]
         return np.concatenate([np.asarray(top), Y[self._dropped]], axis=0)
 
     def solve(self, rhs: FloatArray) -> FloatArray:
