@@ -265,3 +265,30 @@ def test_kept_evaluations_follow_a_configuration_changed_in_place() -> None:
     assert not np.array_equal(fresh, phi)
     q[moved] -= 0.5
     assert np.array_equal(c.values(q), phi) and np.array_equal(c.weights(q), w)
+
+
+def test_sliver_rows_have_no_averaged_gap() -> None:
+    """Nonmortar faces that overlap the mortar surface by a strip of 1e-7 of their width: the
+    rows of their far edge are slivers (D_A below SLIVER of the tributary area), not evaluable,
+    and get no averaged gap (NaN) although Phi_A is not zero; the rows over the mortar surface
+    get Phi_A / D_A."""
+    low = generate.box((0.0, 0.0, 0.0), (1.0, 1.0, 0.5), (2, 2, 1))
+    delta = 5e-8
+    up = generate.box((0.5 - delta, 0.0, 0.48), (1.0, 1.0, 0.5), (2, 2, 1))
+    n_low = low.nodes.shape[0]
+    X = np.concatenate([low.nodes, up.nodes])
+    s = np.asarray(up.facet_sets["zmin"]) + n_low
+    m = np.asarray(low.facet_sets["zmax"])
+    block = MortarContact3D("up -> low", s, m, X.size, margin=0.5, length_scale=1.0)
+    q = X.ravel().copy()
+    block.begin_step(q, q)
+    phi, w, ev, gaps = block.values(q), block.weights(q), block.evaluable(q), block.gaps(q)
+    sliver = (w > 0.0) & ~ev
+    ratio = w[sliver] / block._tributary[sliver]
+    print(f"\nsliver rows: D_A / tributary {ratio}, Phi {phi[sliver]}")
+    assert sliver.any() and np.all(phi[sliver] != 0.0)
+    assert np.all(np.isnan(gaps[~ev]))
+    assert np.all(w[sliver] <= block.SLIVER * block._tributary[sliver])
+    assert ev.sum() == 6 and np.all(phi[ev] < 0.0)  # the two node columns over the surface
+    np.testing.assert_array_equal(gaps[ev], phi[ev] / w[ev])
+    np.testing.assert_allclose(gaps[ev], -0.02, rtol=1e-12)
