@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import contextlib
 import hashlib
+import logging
 import signal
 import threading
 import time as _time
@@ -34,6 +35,8 @@ from emcontact.output import RunOutput
 from emcontact.solvers.linear import SparseDirectSolver, make_linear_solver
 from emcontact.solvers.newton import NewtonOptions, StepFailedError, StepReport
 from emcontact.solvers.threads import single_threaded_openblas
+
+logger = logging.getLogger(__name__)
 
 
 @dataclass(frozen=True, slots=True)
@@ -189,6 +192,7 @@ def _advance(
                 f"step from t = {state.t:.6g} failed after {level} step cuts "
                 f"(dt = {dt:.3e}): {exc.reason}"
             ) from exc
+        logger.warning("step from t = %.6g with dt = %.3e cut in half: %s", state.t, dt, exc.reason)
         last = state
         for piece in _advance(stepper, state, 0.5 * dt, max_cuts, level + 1):
             last = piece[0]
@@ -415,6 +419,10 @@ def run(
                                 f"step from t = {state.t:.6g} failed with dt = {h:.3e}; half of "
                                 f"it is below min_time_step = {rule.min_step:.3e}: {exc.reason}"
                             ) from exc
+                        logger.warning(
+                            "step from t = %.6g with dt = %.3e cut in half: %s",
+                            state.t, h, exc.reason,
+                        )  # fmt: skip
                         control = smaller
                         continue
                     accept(new, rep, h, control.cuts, k + 1)

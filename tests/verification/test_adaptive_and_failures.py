@@ -51,7 +51,14 @@ def _errors(h: dict[str, np.ndarray]) -> tuple[float, float, float]:
     )
 
 
-def test_adaptive_steps_shrink_grow_back_and_conserve_through_impact() -> None:
+def _cut_warnings(caplog: pytest.LogCaptureFixture) -> list[str]:
+    return [r.getMessage() for r in caplog.records
+            if r.name == "emcontact.simulation" and "cut in half" in r.getMessage()]  # fmt: skip
+
+
+def test_adaptive_steps_shrink_grow_back_and_conserve_through_impact(
+    caplog: pytest.LogCaptureFixture,
+) -> None:
     res = simulate(scenario_from_dict(_adaptive(max_iterations=4)))
     assert res.completed, res.message
     h = res.history
@@ -69,6 +76,9 @@ def test_adaptive_steps_shrink_grow_back_and_conserve_through_impact() -> None:
     assert h["active_contacts"].max() > 0
     assert dE <= TOL_ENERGY and dL <= TOL_MOMENTA and dJ <= TOL_MOMENTA
     assert np.nanmin(h["min_gap"]) >= -1e-8 * 5.0
+    warned = _cut_warnings(caplog)  # each halving says why
+    assert len(warned) == int(cuts.sum())
+    assert all("Newton did not converge in 4 iterations" in w for w in warned)
 
 
 def test_adaptive_run_resumes_bit_for_bit(tmp_path: Path) -> None:
@@ -130,7 +140,9 @@ def test_non_finite_state_is_never_accepted(
     assert np.all(np.isfinite(res.final_state.v))
 
 
-def test_active_set_that_does_not_settle_fails_cleanly(tmp_path: Path) -> None:
+def test_active_set_that_does_not_settle_fails_cleanly(
+    tmp_path: Path, caplog: pytest.LogCaptureFixture
+) -> None:
     """One active-set solve allowed per step: the impact step cannot settle its active set."""
     d = _impact_dict("mortar", end=1.0)
     d["solver"] = {"max_active_set_iterations": 1, "max_step_cuts": 2}
@@ -140,3 +152,5 @@ def test_active_set_that_does_not_settle_fails_cleanly(tmp_path: Path) -> None:
     h = read_history(tmp_path / "out" / "history.csv")
     assert 0.1 < h["time"][-1] < 1.0
     assert (tmp_path / "out" / "status.txt").read_text().startswith("failed:")
+    warned = _cut_warnings(caplog)  # the two cuts before the failure, with their reason
+    assert len(warned) == 2 and all("active set did not settle" in w for w in warned)

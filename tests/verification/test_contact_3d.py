@@ -307,16 +307,17 @@ def test_a_late_active_set_check_frees_newton_from_a_wrong_set(
 ) -> None:
     """The coarse tori (26 x 10 cells) at t = 2.5825: the one active row belongs to a node
     whose body is leaving the contact, and with its gap held at zero Newton cycles between two
-    iterates (the run stopped there, after four step cuts, before the late check of the active
-    set). The check at iteration ``ACTIVE_SET_LATE_CHECK`` drops the row (its multiplier is
-    tensile) and the run goes on, conserving as before."""
+    iterates (without the late check of the active set the run stops there, after four step
+    cuts). The check at iteration ``ACTIVE_SET_LATE_CHECK`` drops the row (its multiplier is
+    tensile) and the run goes on, conserving as everywhere else."""
     late: list[int] = []
     attempt = stepper_module.Stepper._newton_attempt
 
     def recorded(self: Any, *args: Any) -> Any:
         sol = attempt(self, *args)
-        if not sol.settled and sol.iterations >= stepper_module.ACTIVE_SET_LATE_CHECK:
-            late.append(sol.iterations)  # stopped by the late check: the set changed
+        far = sol.residual_norm > stepper_module.ACTIVE_SET_CHECK * sol.residual_reference
+        if not sol.settled and far:  # stopped by a set check above the early check's bound
+            late.append(sol.iterations)
         return sol
 
     monkeypatch.setattr(stepper_module.Stepper, "_newton_attempt", recorded)

@@ -323,7 +323,7 @@ class WeightedGapRows(SurfaceRows):
         """
         d = self.weights(q)
         out = np.full(self.n_rows, np.nan)
-        ok = d > self.SLIVER * self._tributary
+        ok = self.evaluable(q)
         out[ok] = self.values(q)[ok] / d[ok]
         return out
 

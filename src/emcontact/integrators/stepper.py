@@ -99,12 +99,16 @@ model size)."""
 
 ACTIVE_SET_LATE_CHECK = 6
 """A solve that has not met the bounds of :data:`ACTIVE_SET_CHECK` after this many iterations
-checks the active set there anyway (once per solve, as the early check). A wrong set can keep
-Newton from converging at all: on the coarse ``tori`` (26 x 10 cells) at t = 2.5825 the single
-active row belonged to a node whose body was leaving the contact; with its gap held at zero,
-full Newton cycled between two iterates (weighted gap +36.7 and -20.2, multiplier -147 and
--297, the mortar integral not smooth across them) and the step failed down to dt/16. Its
-multiplier is tensile at every iterate, so the check drops the row and the step converges."""
+and has stalled (``||(R, s Phi_A)||`` not halved over the last two iterations) checks the
+active set there anyway (once per solve, as the early check). A wrong set can keep Newton
+from converging at all: on the coarse ``tori`` (26 x 10 cells) at t = 2.5825 the single active
+row belongs to a node whose body is leaving the contact; with its gap held at zero, full
+Newton cycles between two iterates (weighted gap +36.7 and -20.2, multiplier -147 and -297,
+the mortar integral not smooth across them), and without the check the step fails down to
+dt/16. The multiplier is tensile at every iterate, so the check drops the row and the step
+converges. A step whose early or late checks lead back to a set it has tried already solves
+each further set to convergence before changing it (no early stops), so that the checks cannot
+cycle."""
 
 
 _CsrPlan = tuple[int, IntArray, IntArray, IntArray, IntArray, NDArray[np.int32], NDArray[np.int32]]
@@ -178,7 +182,6 @@ MAX_REFRESH = 160
 """At most this many columns (held plus wanted rows) for a refreshing border; with more, the
 step keeps the held rows' values (and :data:`MAX_BORDER` applies)."""
 
-
 ReuseKey = tuple[float, float, float]
 """(c_M, w, s) of a factored Newton matrix: its coefficients and its multiplier scale."""
 
@@ -199,12 +202,12 @@ def _close(a: float, b: float) -> bool:
     return abs(a - b) <= 1e-8 * max(abs(a), abs(b))
 
 
-_SparseRow = tuple[NDArray[np.int32], FloatArray]
+_SparseRow = tuple[IntArray, FloatArray]
 """One row of a CSR matrix: its column indices and values, in the matrix's order."""
 
 
 def _row_of(M: sp.csr_matrix, r: int) -> _SparseRow:
-    """Row ``r`` of ``M`` (copies)."""
+    """Row ``r`` of ``M`` (copies): *shapes* ``(k,)`` and ``(k,)``, k its stored entries."""
     a, b = M.indptr[r], M.indptr[r + 1]
     return M.indices[a:b].copy(), M.data[a:b].copy()
 
@@ -253,8 +256,11 @@ class Stepper:
         """Prepare buffers: mass values on the stiffness pattern, scales.
 
         ``mass_solver`` factorises the (constant) mass system of the impact velocity update
-        once, at its first use (None: SuperLU).
+        once, at its first use (None: SuperLU); it must be another object than
+        ``linear_solver``, whose factors the Newton iterations keep.
         """
+        if mass_solver is not None and mass_solver is linear_solver:
+            raise ValueError("the mass system needs a solver object of its own")
         self.model = model
         self.scheme = scheme
         self.solver = linear_solver
@@ -657,7 +663,7 @@ class Stepper:
         """One Newton iteration to convergence (see :meth:`_newton`).
 
         With ``set_check``, the iteration may stop early (``settled`` False) where the active
-        set changes (:data:`ACTIVE_SET_CHECK`).
+        set changes (:data:`ACTIVE_SET_CHECK`, :data:`ACTIVE_SET_LATE_CHECK`).
         """
         sch = self.scheme
         t1 = state.t + dt
@@ -694,6 +700,7 @@ class Stepper:
         border: BorderedSystem | None = None  # built at the first solve that needs it
         held_scale = old[2] if use_old and old is not None else 1.0  # s of the held matrix
         merit_prev = np.inf  # ||(R, s Phi)|| of the last iterate: what a reused solve reduces
+        merit_prev2 = np.inf  # ... and of the one before (ACTIVE_SET_LATE_CHECK)
         contraction = REUSE_CONTRACTION_ROWS if active.any() else REUSE_CONTRACTION
         reused = False  # some increment of this attempt came from a reused factorisation
         started_old = use_old  # the first solve uses the factorisation of an earlier step
@@ -763,7 +770,8 @@ class Stepper:
                 near = R_norm <= ACTIVE_SET_CHECK * f_ref and (
                     not m or bool(np.all(np.abs(phi) <= ACTIVE_SET_CHECK_GAP * phi_tol))
                 )
-                if set_check is not None and it > 0 and (near or it >= ACTIVE_SET_LATE_CHECK):
+                late = it >= ACTIVE_SET_LATE_CHECK and merit > 0.5 * merit_prev2
+                if set_check is not None and it > 0 and (near or late):
                     check, set_check = set_check, None  # once per solve
                     if check(q1, lam_c):
                         work = float((f_ext + f_b) @ d)
@@ -793,7 +801,7 @@ class Stepper:
                     continue
                 R_prev_stalled_ok = dq_norm <= opts.increment_tolerance * self._L
                 R_prev = R_norm
-                merit_prev = merit
+                merit_prev2, merit_prev = merit_prev, merit
                 if it >= opts.max_iterations:
                     raise StepFailedError(
                         f"Newton did not converge in {it} iterations "
@@ -966,6 +974,7 @@ class Stepper:
         as_it = 0
         newton_total = 0
         early = n_c > 0  # solves may stop early where the active set changes
+        tried = {active.tobytes()}  # the sets of this step's solves (ACTIVE_SET_LATE_CHECK)
         while True:
             as_it += 1
             if as_it > self.max_active_set_iterations:
@@ -991,6 +1000,9 @@ class Stepper:
                 continue
             active = (active | add) & ~drop
             lam_c = np.where(active, lam_c, 0.0)
+            if active.tobytes() in tried:  # back to a tried set: converge each set from now on
+                early = False
+            tried.add(active.tobytes())
         if not n_c:
             q1 = state.q + d
         # with contact, q1 is the array of the last evaluation: the blocks keep what they
