@@ -103,6 +103,13 @@ def _errors(h: dict[str, np.ndarray]) -> tuple[float, float, float]:
     )
 
 
+def _measured(res: Results) -> tuple[dict[str, np.ndarray], float, float, float, float]:
+    """A completed run's history, its energy, L and J errors and its smallest gap."""
+    assert res.completed, res.message
+    h = res.history
+    return (h, *_errors(h), float(np.nanmin(h["min_gap"])))
+
+
 def _tube(path: Path, r_in: float, r_out: float, around: int, z0: float, z1: float) -> str:
     """A hollow cylinder of hex8 cells (one cell through the wall and along the axis), the
     2D ring extruded from z0 to z1; facet sets ``outer`` and ``inner``. Written to ``path``."""
@@ -183,12 +190,9 @@ COARSE_TORI_26 = [
 
 def test_coarse_tori_impact_conserves_momenta_and_energy() -> None:
     res = simulate(load_scenario("tori", overrides=COARSE_TORI))
-    assert res.completed, res.message
-    h = res.history
+    h, dE, dL, dJ, min_gap = _measured(res)
     act = h["active_contacts"]
     E = h["total_energy"]
-    dE, dL, dJ = _errors(h)
-    min_gap = float(np.nanmin(h["min_gap"]))
     print(
         f"\ncoarse tori to t = 1.6: {int((act > 0).sum())} contact steps (max {act.max():.0f} "
         f"active), energy {dE:.2e} (tol 1e-8), L {dL:.2e}, J {dJ:.2e} (tol 1e-10), min gap "
@@ -323,10 +327,7 @@ def test_a_late_active_set_check_frees_newton_from_a_wrong_set(
     monkeypatch.setattr(stepper_module.Stepper, "_newton_attempt", recorded)
     overrides = [*COARSE_TORI_26, "simulation.end_time=2.62"]
     res = simulate(load_scenario("tori", overrides=overrides))
-    assert res.completed, res.message
-    h = res.history
-    dE, dL, dJ = _errors(h)
-    min_gap = float(np.nanmin(h["min_gap"]))
+    h, dE, dL, dJ, min_gap = _measured(res)
     print(
         f"\ncoarse tori (26 x 10) to t = {res.final_state.t:.4g}: {len(late)} solve(s) stopped "
         f"by the late active-set check (after {late} iterations), {int(h['step_cuts'].sum())} "
