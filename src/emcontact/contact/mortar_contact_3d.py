@@ -121,6 +121,8 @@ class MortarContact3D(WeightedGapRows):
     def _set_pairs(self, pairs: IntArray) -> None:
         # (q, per-pair weighted gaps, row weights) of the last two configurations evaluated
         self._eval_cache: list[tuple[FloatArray, FloatArray, FloatArray]] = []
+        # the evaluation at the step's q_n, kept apart: every iteration needs it again
+        self._start_eval: tuple[FloatArray, FloatArray, FloatArray] | None = None
         self._force_memo: _ForceMemo | None = None
         # (q, pairs, their weighted gaps, row weights of those pairs) of the last subset
         self._subset_eval: tuple[FloatArray, IntArray, FloatArray, FloatArray] | None = None
@@ -329,11 +331,12 @@ class MortarContact3D(WeightedGapRows):
     def _evaluated(self, q: FloatArray) -> tuple[FloatArray, FloatArray]:
         """Per-pair weighted gaps and the row weights D_A at q, from one segmentation pass.
 
-        *Shapes:* ``(n_pairs, 4)`` and ``(n_rows,)``. The results for the last two
-        configurations are kept, with a copy of each (q_n and the current iterate: a step
-        evaluates both in every iteration), and returned for an equal ``q``; a new pair set
-        forgets them. Each pair is evaluated on its own, so a subset of these values equals
-        an evaluation of that subset bit for bit.
+        *Shapes:* ``(n_pairs, 4)`` and ``(n_rows,)``. The results for the step's q_n and for
+        the last two other configurations are kept, with a copy of each (a step evaluates q_n
+        and the current iterate in every iteration, and all rows at the iterates where it
+        checks the active set), and returned for an equal ``q``; a new pair set forgets them.
+        Each pair is evaluated on its own, so a subset of these values equals an evaluation of
+        that subset bit for bit.
         """
         kept = self._kept_evaluation(q)
         if kept is not None:
@@ -343,12 +346,18 @@ class MortarContact3D(WeightedGapRows):
         except SegmentationError as exc:
             raise self._guard(exc) from exc
         w = rows_sum(d.sum(axis=2), self._pair_rows, self.n_rows)
-        self._eval_cache = [(np.array(q, dtype=np.float64), g, w), *self._eval_cache[:1]]
+        entry = (np.array(q, dtype=np.float64), g, w)
+        q_n = self._hessian_qn  # the q_n of the step's begin_step
+        if q_n is not None and q_n.shape == q.shape and np.array_equal(q_n, q):
+            self._start_eval = entry
+        else:
+            self._eval_cache = [entry, *self._eval_cache[:1]]
         return g, w
 
     def _kept_evaluation(self, q: FloatArray) -> tuple[FloatArray, FloatArray] | None:
         """The kept evaluation of all pairs at ``q`` (see :meth:`_evaluated`), or None."""
-        for q_kept, g, w in self._eval_cache:
+        kept = [self._start_eval] if self._start_eval is not None else []
+        for q_kept, g, w in kept + self._eval_cache:
             if q_kept.shape == q.shape and np.array_equal(q_kept, q):
                 return g, w
         return None
