@@ -39,6 +39,11 @@ from emcontact.solvers.threads import single_threaded_openblas
 logger = logging.getLogger(__name__)
 
 
+def _report_cut(t: float, dt: float, exc: StepFailedError) -> None:
+    """Say on the log that the step from t with dt is halved, and why."""
+    logger.warning("step from t = %.6g with dt = %.3e cut in half: %s", t, dt, exc.reason)
+
+
 @dataclass(frozen=True, slots=True)
 class RunSettings:
     """How to run a model.
@@ -192,7 +197,7 @@ def _advance(
                 f"step from t = {state.t:.6g} failed after {level} step cuts "
                 f"(dt = {dt:.3e}): {exc.reason}"
             ) from exc
-        logger.warning("step from t = %.6g with dt = %.3e cut in half: %s", state.t, dt, exc.reason)
+        _report_cut(state.t, dt, exc)
         last = state
         for piece in _advance(stepper, state, 0.5 * dt, max_cuts, level + 1):
             last = piece[0]
@@ -419,10 +424,7 @@ def run(
                                 f"step from t = {state.t:.6g} failed with dt = {h:.3e}; half of "
                                 f"it is below min_time_step = {rule.min_step:.3e}: {exc.reason}"
                             ) from exc
-                        logger.warning(
-                            "step from t = %.6g with dt = %.3e cut in half: %s",
-                            state.t, h, exc.reason,
-                        )  # fmt: skip
+                        _report_cut(state.t, h, exc)
                         control = smaller
                         continue
                     accept(new, rep, h, control.cuts, k + 1)

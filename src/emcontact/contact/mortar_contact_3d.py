@@ -114,7 +114,7 @@ class MortarContact3D(WeightedGapRows):
         self._hessians: dict[int, FloatArray] = {}
         self._hessian_step: dict[int, int] = {}
         self._step_count = 0
-        self._hessian_qn: FloatArray | None = None
+        self._step_qn: FloatArray | None = None
         self._set_pairs(np.empty((0, 2), dtype=np.int64))
 
     # -- step definition --------------------------------------------------------------------
@@ -133,10 +133,10 @@ class MortarContact3D(WeightedGapRows):
 
     def begin_step(self, q_n: FloatArray, q_guess: FloatArray) -> None:
         """Candidate pairs from the boxes of both configurations, inflated by the margin."""
-        new_step = q_n is not self._hessian_qn  # (not a redefinition of this step)
+        new_step = q_n is not self._step_qn  # (not a redefinition of this step)
         if new_step:
             self._step_count += 1
-            self._hessian_qn = q_n
+            self._step_qn = q_n
         self._set_pairs(self._define_step(q_n, q_guess))
         if new_step:  # forget the second derivatives of old pairs and old ones
             keep = set(self._pair_keys.tolist())
@@ -341,13 +341,9 @@ class MortarContact3D(WeightedGapRows):
         kept = self._kept_evaluation(q)
         if kept is not None:
             return kept
-        try:
-            g, d, _ = mortar_pairs_3d(self._local(q))
-        except SegmentationError as exc:
-            raise self._guard(exc) from exc
-        w = rows_sum(d.sum(axis=2), self._pair_rows, self.n_rows)
+        g, w = self._segmented(q, None)
         entry = (np.array(q, dtype=np.float64), g, w)
-        q_n = self._hessian_qn  # the q_n of the step's begin_step
+        q_n = self._step_qn  # the q_n of the step's begin_step
         if q_n is not None and q_n.shape == q.shape and np.array_equal(q_n, q):
             self._start_eval = entry
         else:
@@ -382,13 +378,23 @@ class MortarContact3D(WeightedGapRows):
         kept = self._subset_eval
         if kept is not None and np.array_equal(kept[1], sub) and np.array_equal(kept[0], q):
             return kept[2], kept[3]
-        try:
-            g, d, _ = mortar_pairs_3d(self._local_of(q, sub))
-        except SegmentationError as exc:
-            raise self._guard(exc, sub) from exc
-        w = rows_sum(d.sum(axis=2), self._pair_rows[sub], self.n_rows)
+        g, w = self._segmented(q, sub)
         self._subset_eval = (np.array(q, dtype=np.float64), sub, g, w)
         return g, w
+
+    def _segmented(self, q: FloatArray, sub: IntArray | None) -> tuple[FloatArray, FloatArray]:
+        """One segmentation pass over the pairs ``sub`` (None: all) at q, nothing kept.
+
+        Their weighted gaps (*shape* ``(n_sub, 4)``) and the row weights summed over them, in
+        the order of the pairs (*shape* ``(n_rows,)``).
+        """
+        local = self._local(q) if sub is None else self._local_of(q, sub)
+        try:
+            g, d, _ = mortar_pairs_3d(local)
+        except SegmentationError as exc:
+            raise self._guard(exc, sub) from exc
+        pair_rows = self._pair_rows if sub is None else self._pair_rows[sub]
+        return g, rows_sum(d.sum(axis=2), pair_rows, self.n_rows)
 
     def values_and_tolerances(
         self, q: FloatArray, relative: float, *, rows: BoolArray | None = None

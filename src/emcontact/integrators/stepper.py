@@ -281,8 +281,9 @@ class Stepper:
         _, K0, _ = self.assembler.assemble(ForceMode.ENDPOINT, u0, u0, True)
         assert K0 is not None
         self._k_scale = float(np.abs(K0.diagonal()).max(initial=0.0)) * np.sqrt(model.n_dofs)
-        self._mass_solver = mass_solver
-        self._mass_factored = False
+        if mass_solver is None:
+            mass_solver = make_linear_solver(LinearSolverKind.SUPERLU, residual_tol=None)
+        self._mass_solver = mass_solver  # factorised at its first use (_kick_direction)
         self._X = model.reference.ravel()
         # two value buffers of the Newton matrix w K + c_M M (steps without enforced rows):
         # one may be held by the solver's factorisation, the next matrix goes into the other
@@ -767,11 +768,13 @@ class Stepper:
                 )
                 if (res_ok or stalled) and phi_ok and inc_ok:
                     break
-                near = R_norm <= ACTIVE_SET_CHECK * f_ref and (
-                    not m or bool(np.all(np.abs(phi) <= ACTIVE_SET_CHECK_GAP * phi_tol))
-                )
-                late = it >= ACTIVE_SET_LATE_CHECK and merit > 0.5 * merit_prev2
-                if set_check is not None and it > 0 and (near or late):
+                due = set_check is not None and it > 0  # (bounds evaluated only where due)
+                late = due and it >= ACTIVE_SET_LATE_CHECK and merit > 0.5 * merit_prev2
+                near = due and R_norm <= ACTIVE_SET_CHECK * f_ref
+                if near and m:
+                    near = bool(np.all(np.abs(phi) <= ACTIVE_SET_CHECK_GAP * phi_tol))
+                if late or near:
+                    assert set_check is not None
                     check, set_check = set_check, None  # once per solve
                     if check(q1, lam_c):
                         work = float((f_ext + f_b) @ d)
@@ -859,20 +862,16 @@ class Stepper:
         u = M^-1 w without supports; held and prescribed dofs get no kick.
         """
         n = self.model.n_dofs
-        if not self._mass_factored:
+        if self._mass_solver.factored_matrix is None:
             if self.model.constraints:
                 G = sp.vstack([c.jacobian(self.model.q0, 0.0) for c in self.model.constraints])
                 A = sp.bmat([[self.model.mass, G.T], [G, None]], format="csr")
             else:
                 A = sp.csr_matrix(self.model.mass)
-            if self._mass_solver is None:
-                self._mass_solver = make_linear_solver(LinearSolverKind.SUPERLU, residual_tol=None)
             try:
                 self._mass_solver.factor(A)
             except SolverError as exc:
                 raise StepFailedError(f"the mass system of the impact update: {exc}") from exc
-            self._mass_factored = True
-        assert self._mass_solver is not None
         rhs = np.concatenate([w, np.zeros(self.model.n_constraint_rows)])
         return np.asarray(self._mass_solver.solve(rhs)[:n])
 
