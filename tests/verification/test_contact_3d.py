@@ -267,8 +267,8 @@ def test_contact_steps_on_a_held_factorisation_match_fresh_factorisations(
     refreshed: list[int] = []
 
     class CountedBorder(stepper_module.BorderedSystem):
-        def __init__(self, *args: Any) -> None:
-            super().__init__(*args)
+        def __init__(self, *args: Any, **kwargs: Any) -> None:
+            super().__init__(*args, **kwargs)
             borders.append(self.border)
             solved.append(self.solved_columns)
             refresh = args[7] if len(args) > 7 else None

@@ -10,10 +10,20 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
+import numba
 import numpy as np
 import scipy.sparse as sp
 
 from emcontact._typing import FloatArray
+
+
+@numba.njit(cache=True)
+def _transpose_times(row, col, data, x, n_cols):  # type: ignore[no-untyped-def]
+    """out[col[e]] += data[e] x[row[e]] in entry order: ``np.bincount``'s sums, one pass."""
+    out = np.zeros(n_cols)
+    for e in range(data.shape[0]):
+        out[col[e]] += data[e] * x[row[e]]
+    return out
 
 
 @dataclass(frozen=True, slots=True)
@@ -48,12 +58,19 @@ class Triplets:
         return out
 
     def transpose_times(self, x: FloatArray) -> FloatArray:
-        """A^T x, summed entry by entry in order (as scipy's COO product of ``A.T``).
+        """A^T x, summed entry by entry in order, in one compiled pass.
 
+        Bit for bit scipy's COO product of ``A.T`` and ``np.bincount`` of the products.
         *Shape:* ``(n_cols,)``.
         """
-        out = np.bincount(self.col, weights=self.data * x[self.row], minlength=self.shape[1])
-        return np.asarray(out, dtype=np.float64)
+        xv = np.ascontiguousarray(x, dtype=np.float64)
+        if xv.shape != (self.shape[0],):
+            raise ValueError(f"x of shape {np.shape(x)}, expected ({self.shape[0]},)")
+        out: FloatArray = _transpose_times(
+            self.row, self.col, np.ascontiguousarray(self.data, dtype=np.float64), xv,
+            self.shape[1],
+        )  # fmt: skip
+        return out
 
 
 __all__ = ["Triplets"]

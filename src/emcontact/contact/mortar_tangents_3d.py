@@ -33,8 +33,9 @@ complex step of the weight alone: :math:`\nabla(\omega\tilde g_A) = \omega\nabla
 
 The chain rule to the pair coordinates uses :math:`\partial(s, m, h_s, h_m)/\partial q`: for the
 mortar nodes it is the frame :math:`(t_1, t_2, n_0)` itself; for the nonmortar nodes, which
-move the frame, it is taken by the complex step (:data:`PLANE_STEP`) on the projection alone,
-exact to round-off.
+move the frame, it is the analytic derivative of the frame and the projection
+(:func:`plane_jacobian`), tested against the complex step of the projection alone
+(:func:`plane_jacobian_complex_step`, :data:`PLANE_STEP`).
 
 Every branch decision (facing, convexity, the clipper's inside tests, the sliver drop, Newton
 stopping) is made on the real values with the arithmetic of the value kernel, so the values
@@ -204,15 +205,20 @@ def _xi_tangent(pts, xi, eta, dpx, dpy, offset, out):  # type: ignore[no-untyped
         a10 += dxi * pts[i, 1]
         a11 += deta * pts[i, 1]
     inv = 1.0 / (a00 * a11 - a01 * a10)
-    r0 = dpx.copy()
-    r1 = dpy.copy()
+    # right-hand side (dpx, dpy) minus N_i at the point's own coordinates (no temporaries)
+    for j in range(dpx.shape[0]):
+        out[0, j] = (a11 * dpx[j] - a01 * dpy[j]) * inv
+        out[1, j] = (a00 * dpy[j] - a10 * dpx[j]) * inv
     for i in range(4):
         n = 0.25 * (1.0 + _XI[i] * xi) * (1.0 + _ETA[i] * eta)
-        r0[offset + 2 * i] -= n
-        r1[offset + 2 * i + 1] -= n
-    for j in range(r0.shape[0]):
-        out[0, j] = (a11 * r0[j] - a01 * r1[j]) * inv
-        out[1, j] = (a00 * r1[j] - a10 * r0[j]) * inv
+        j0 = offset + 2 * i  # the x coordinate of point i: r0 = dpx - n there
+        rx = dpx[j0] - n
+        out[0, j0] = (a11 * rx - a01 * dpy[j0]) * inv
+        out[1, j0] = (a00 * dpy[j0] - a10 * rx) * inv
+        j1 = j0 + 1  # its y coordinate: r1 = dpy - n there
+        ry = dpy[j1] - n
+        out[0, j1] = (a11 * dpx[j1] - a01 * ry) * inv
+        out[1, j1] = (a00 * ry - a10 * dpx[j1]) * inv
 
 
 @numba.njit(cache=True, inline="always")
@@ -228,14 +234,140 @@ def _shape_tangent(xi, eta, dxi, out):  # type: ignore[no-untyped-def]
             out[i, j] = gx * dxi[0, j] + ge * dxi[1, j]
 
 
+@numba.njit(cache=True, inline="always")
+def _cross_into(a0, a1, a2, b0, b1, b2, out):  # type: ignore[no-untyped-def]
+    out[0] = a1 * b2 - a2 * b1
+    out[1] = a2 * b0 - a0 * b2
+    out[2] = a0 * b1 - a1 * b0
+
+
 @numba.njit(cache=True)
 def plane_jacobian(xy, jac):  # type: ignore[no-untyped-def]
     r"""Derivatives of the plane data (s, m, h_s, h_m) with respect to the pair coordinates.
 
     Rows: :math:`s_{i,k}` at ``2 i + k``, :math:`m_{i,k}` at ``8 + 2 i + k``, :math:`h_{s,i}` at
     ``16 + i``, :math:`h_{m,i}` at ``20 + i``; columns: the 24 pair coordinates. The mortar
-    columns are the frame itself; the nonmortar ones, which move the frame, come from the complex
-    step. *Shapes:* xy ``(8, 3)`` (real), jac ``(24, 24)``.
+    columns are the frame itself. The nonmortar columns also move the frame of
+    :func:`~emcontact.contact.mortar_segments_3d.pair_frame` (centre :math:`c`, normal
+    :math:`n_0 = N/|N|` with :math:`N = d_1\times d_2`, axis :math:`t_1 = e'/|e'|` with
+    :math:`e' = (I - n_0 n_0^T) e`, :math:`t_2 = n_0\times t_1`); for a unit displacement of
+    nonmortar coordinate :math:`x_{a,d}`:
+
+    .. math::
+
+        \dot c = e_d/4, \quad \dot N = \dot d_1\times d_2 + d_1\times\dot d_2, \quad
+        \dot n_0 = (I - n_0 n_0^T)\,\dot N/|N|,
+
+        \dot e' = \dot e - (\dot e\cdot n_0 + e\cdot\dot n_0)\, n_0 - (e\cdot n_0)\,\dot n_0,
+        \quad \dot t_1 = (I - t_1 t_1^T)\,\dot e'/|e'|, \quad
+        \dot t_2 = \dot n_0\times t_1 + n_0\times\dot t_1,
+
+    and each projected coordinate :math:`(p - c)\cdot t` changes by
+    :math:`(\dot p - \dot c)\cdot t + (p - c)\cdot\dot t`. Tested against
+    :func:`plane_jacobian_complex_step`. *Shapes:* xy ``(8, 3)`` (real), jac ``(24, 24)``.
+    """
+    for r in range(24):
+        for c in range(24):
+            jac[r, c] = 0.0
+    fr = pair_frame(xy[:4])
+    for i in range(4):
+        for d in range(3):
+            c = 12 + 3 * i + d
+            jac[8 + 2 * i, c] = fr[1, d]
+            jac[8 + 2 * i + 1, c] = fr[2, d]
+            jac[20 + i, c] = fr[3, d]
+    d1 = np.empty(3)
+    d2 = np.empty(3)
+    e = np.empty(3)
+    for d in range(3):
+        d1[d] = xy[2, d] - xy[0, d]
+        d2[d] = xy[3, d] - xy[1, d]
+        e[d] = (xy[1, d] - xy[0, d]) + (xy[2, d] - xy[3, d])
+    big = np.empty(3)
+    _cross_into(d1[0], d1[1], d1[2], d2[0], d2[1], d2[2], big)
+    nn = np.sqrt(big[0] * big[0] + big[1] * big[1] + big[2] * big[2])
+    if nn == 0.0:  # crossed diagonals: segment_pair rejects the pair
+        return
+    n0 = fr[3]
+    t1 = fr[1]
+    t2 = fr[2]
+    en = e[0] * n0[0] + e[1] * n0[1] + e[2] * n0[2]
+    ep0 = e[0] - en * n0[0]
+    ep1 = e[1] - en * n0[1]
+    ep2 = e[2] - en * n0[2]
+    ee = np.sqrt(ep0 * ep0 + ep1 * ep1 + ep2 * ep2)
+    if ee == 0.0:
+        return
+    # the positions of all eight nodes relative to the centre
+    rel = np.empty((8, 3))
+    for k in range(8):
+        for d in range(3):
+            rel[k, d] = xy[k, d] - fr[0, d]
+    dd1 = np.empty(3)
+    dd2 = np.empty(3)
+    dN = np.empty(3)
+    tmp = np.empty(3)
+    dn0 = np.empty(3)
+    dt1 = np.empty(3)
+    dt2 = np.empty(3)
+    de = np.empty(3)
+    dep = np.empty(3)
+    sign_d1 = np.array([-1.0, 0.0, 1.0, 0.0])  # d d1 / d x_a
+    sign_d2 = np.array([0.0, -1.0, 0.0, 1.0])  # d d2 / d x_a
+    sign_e = np.array([-1.0, 1.0, 1.0, -1.0])  # d e / d x_a
+    for a in range(4):
+        for d in range(3):
+            col = 3 * a + d
+            for k in range(3):
+                dd1[k] = 0.0
+                dd2[k] = 0.0
+                de[k] = 0.0
+            dd1[d] = sign_d1[a]
+            dd2[d] = sign_d2[a]
+            de[d] = sign_e[a]
+            _cross_into(dd1[0], dd1[1], dd1[2], d2[0], d2[1], d2[2], dN)
+            _cross_into(d1[0], d1[1], d1[2], dd2[0], dd2[1], dd2[2], tmp)
+            for k in range(3):
+                dN[k] += tmp[k]
+            ndn = n0[0] * dN[0] + n0[1] * dN[1] + n0[2] * dN[2]
+            for k in range(3):
+                dn0[k] = (dN[k] - n0[k] * ndn) / nn
+            den = de[0] * n0[0] + de[1] * n0[1] + de[2] * n0[2]
+            edn = e[0] * dn0[0] + e[1] * dn0[1] + e[2] * dn0[2]
+            for k in range(3):
+                dep[k] = de[k] - (den + edn) * n0[k] - en * dn0[k]
+            tdep = t1[0] * dep[0] + t1[1] * dep[1] + t1[2] * dep[2]
+            for k in range(3):
+                dt1[k] = (dep[k] - t1[k] * tdep) / ee
+            _cross_into(dn0[0], dn0[1], dn0[2], t1[0], t1[1], t1[2], dt2)
+            _cross_into(n0[0], n0[1], n0[2], dt1[0], dt1[1], dt1[2], tmp)
+            for k in range(3):
+                dt2[k] += tmp[k]
+            for k in range(8):
+                # (d p - d c) . t + (p - c) . d t, d c = e_d / 4, d p = e_d for p = x_a
+                dp = (1.0 if k == a else 0.0) - 0.25
+                r0 = rel[k, 0]
+                r1 = rel[k, 1]
+                r2 = rel[k, 2]
+                v1 = dp * t1[d] + r0 * dt1[0] + r1 * dt1[1] + r2 * dt1[2]
+                v2 = dp * t2[d] + r0 * dt2[0] + r1 * dt2[1] + r2 * dt2[2]
+                vh = dp * n0[d] + r0 * dn0[0] + r1 * dn0[1] + r2 * dn0[2]
+                if k < 4:
+                    jac[2 * k, col] = v1
+                    jac[2 * k + 1, col] = v2
+                    jac[16 + k, col] = vh
+                else:
+                    jac[8 + 2 * (k - 4), col] = v1
+                    jac[8 + 2 * (k - 4) + 1, col] = v2
+                    jac[20 + (k - 4), col] = vh
+
+
+@numba.njit(cache=True)
+def plane_jacobian_complex_step(xy, jac):  # type: ignore[no-untyped-def]
+    r"""The plane Jacobian of :func:`plane_jacobian`, its nonmortar columns by the complex step.
+
+    The reference the analytic derivatives are tested against (12 complex evaluations of the
+    frame and the projection). *Shapes:* xy ``(8, 3)`` (real), jac ``(24, 24)``.
     """
     for r in range(24):
         for c in range(24):
@@ -407,4 +539,11 @@ def segment_pair_gradient(xy, g, dmat, mmat, grad):  # type: ignore[no-untyped-d
     return STATUS_OK, nv
 
 
-__all__ = ["N_PLANE", "PLANE_STEP", "plane_jacobian", "segment_pair_gradient", "weight_gradient"]
+__all__ = [
+    "N_PLANE",
+    "PLANE_STEP",
+    "plane_jacobian",
+    "plane_jacobian_complex_step",
+    "segment_pair_gradient",
+    "weight_gradient",
+]

@@ -42,49 +42,73 @@ RIGID_RTOL = 1e-14
 """Threshold on :math:`|P_z\\Delta q|^2/|\\Delta q|^2` below which the correction is dropped."""
 
 
+@numba.njit(cache=True, inline="always")
+def _dot(a, b, n):  # type: ignore[no-untyped-def]
+    """sum_i a_i b_i in index order (as ``np.sum(a * b)``, without the temporary)."""
+    acc = 0.0
+    for i in range(n):
+        acc += a[i] * b[i]
+    return acc
+
+
+@numba.njit(cache=True, inline="always")
+def _remove(v, basis, rank, n):  # type: ignore[no-untyped-def]
+    """One Gram-Schmidt pass in place: v <- v - sum_b (basis_b . v) basis_b."""
+    for b in range(rank):
+        coef = _dot(basis[b], v, n)
+        for i in range(n):
+            v[i] -= coef * basis[b, i]
+
+
 @numba.njit(cache=True)
-def _rigid_basis(z, dim):  # type: ignore[no-untyped-def]
-    """Orthonormal basis (rows) of the rigid fields at z (k x dim, flattened); returns (B, rank)."""
+def _rigid_basis(z, dim, fields, basis):  # type: ignore[no-untyped-def]
+    """Orthonormal basis (rows of ``basis``) of the rigid fields at z; returns its rank.
+
+    *Shapes:* z ``(c,)`` (k nodes x dim, node-major); ``fields`` and ``basis`` are scratch of
+    shape ``(dim + n_rot, c)``, n_rot = 3 in 3D and 1 in 2D, overwritten.
+    """
     c = z.shape[0]
     k = c // dim
-    n_rot = 3 if dim == 3 else 1
-    nf = dim + n_rot
-    fields = np.zeros((nf, c))
-    zbar = np.zeros(dim)
+    nf = fields.shape[0]
+    fields[:, :] = 0.0
+    zb0 = 0.0
+    zb1 = 0.0
+    zb2 = 0.0
     for a in range(k):
-        for i in range(dim):
-            zbar[i] += z[a * dim + i] / k
+        zb0 += z[a * dim] / k
+        zb1 += z[a * dim + 1] / k
+        if dim == 3:
+            zb2 += z[a * dim + 2] / k
     for i in range(dim):
         for a in range(k):
             fields[i, a * dim + i] = 1.0
     for a in range(k):
-        r = np.empty(dim)
-        for i in range(dim):
-            r[i] = z[a * dim + i] - zbar[i]
+        r0 = z[a * dim] - zb0
+        r1 = z[a * dim + 1] - zb1
         if dim == 2:
-            fields[2, a * 2] = -r[1]
-            fields[2, a * 2 + 1] = r[0]
+            fields[2, a * 2] = -r1
+            fields[2, a * 2 + 1] = r0
         else:
+            r2 = z[a * dim + 2] - zb2
             # e_i x r for i = x, y, z
-            fields[3, a * 3 + 1] = -r[2]
-            fields[3, a * 3 + 2] = r[1]
-            fields[4, a * 3 + 0] = r[2]
-            fields[4, a * 3 + 2] = -r[0]
-            fields[5, a * 3 + 0] = -r[1]
-            fields[5, a * 3 + 1] = r[0]
-    basis = np.zeros((nf, c))
+            fields[3, a * 3 + 1] = -r2
+            fields[3, a * 3 + 2] = r1
+            fields[4, a * 3 + 0] = r2
+            fields[4, a * 3 + 2] = -r0
+            fields[5, a * 3 + 0] = -r1
+            fields[5, a * 3 + 1] = r0
     rank = 0
     for f in range(nf):
-        v = fields[f].copy()
-        n0 = np.sqrt(np.sum(v * v))
-        for _ in range(2):  # twice is enough (Gram-Schmidt with re-orthogonalisation)
-            for b in range(rank):
-                v -= np.sum(basis[b] * v) * basis[b]
-        nv = np.sqrt(np.sum(v * v))
+        v = fields[f]  # orthogonalised in place (Gram-Schmidt with re-orthogonalisation)
+        n0 = np.sqrt(_dot(v, v, c))
+        for _ in range(2):
+            _remove(v, basis, rank, c)
+        nv = np.sqrt(_dot(v, v, c))
         if nv > 1e-10 * n0 and nv > 0.0:
-            basis[rank] = v / nv
+            for i in range(c):
+                basis[rank, i] = v[i] / nv
             rank += 1
-    return basis, rank
+    return rank
 
 
 @numba.njit(cache=True)
@@ -102,25 +126,35 @@ def _contributes(f_n, f_1, grad):  # type: ignore[no-untyped-def]
 @numba.njit(cache=True, parallel=True)
 def _projected(f_n, f_1, grad_mid, q_n, q_1, dim, rtol):  # type: ignore[no-untyped-def]
     n_p, r, c = grad_mid.shape
+    nf = dim + (3 if dim == 3 else 1)
     out = grad_mid.copy()
     for p in numba.prange(n_p):
         if not _contributes(f_n[p], f_1[p], grad_mid[p]):
             continue  # beta = 0: the discrete gradient is the (zero) midpoint gradient
-        dq = q_1[p] - q_n[p]
-        dd = np.sum(dq * dq)
+        # scratch of this pair: dq, z, w and the rigid fields and their basis
+        work = np.empty((3, c))
+        dq = work[0]
+        z = work[1]
+        w = work[2]
+        dd = 0.0
+        for j in range(c):
+            dq[j] = q_1[p, j] - q_n[p, j]
+            dd += dq[j] * dq[j]
         if dd == 0.0:
             continue
-        z = 0.5 * (q_n[p] + q_1[p])
-        basis, rank = _rigid_basis(z, dim)
-        w = dq.copy()
+        for j in range(c):
+            z[j] = 0.5 * (q_n[p, j] + q_1[p, j])
+        fields = np.empty((nf, c))
+        basis = np.empty((nf, c))
+        rank = _rigid_basis(z, dim, fields, basis)
+        w[:] = dq
         for _ in range(2):
-            for b in range(rank):
-                w -= np.sum(basis[b] * w) * basis[b]
-        wd = np.sum(w * dq)
-        if np.sum(w * w) <= rtol * dd or wd <= 0.0:
+            _remove(w, basis, rank, c)
+        wd = _dot(w, dq, c)
+        if _dot(w, w, c) <= rtol * dd or wd <= 0.0:
             continue
         for a in range(r):
-            beta = (f_1[p, a] - f_n[p, a] - np.sum(grad_mid[p, a] * dq)) / wd
+            beta = (f_1[p, a] - f_n[p, a] - _dot(grad_mid[p, a], dq, c)) / wd
             for j in range(c):
                 out[p, a, j] += beta * w[j]
     return out

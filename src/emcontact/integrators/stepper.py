@@ -505,15 +505,17 @@ class Stepper:
         entries = [self._border_added[i] for i in add_ids]
         F_E = _stacked([e[0] for e in entries], n)
         G_E = _stacked([e[1] for e in entries], n)
+        drops: FloatArray | None = None
         if self._refresh_rows:  # every held row is dropped: the columns of the held matrix
-            drops = self._held_drop_columns()
-            known = [e[2] for e in entries] + [drops[:, j] for j in range(len(drop_ids))]
+            drops = self._held_drop_columns()  # (one block, not copied)
+            known = [e[2] for e in entries]
         else:
             known = [e[2] for e in entries] + [self._border_dropped.get(i) for i in drop_ids]
         border = BorderedSystem(
             self.solver.solve, n, np.flatnonzero(self._reuse_active), np.flatnonzero(active),
             (-w * scale) * F_E.T, scale * G_E, known,
             np.flatnonzero(active & held_rows) if self._refresh_rows else None,
+            dropped_columns=drops,
         )  # fmt: skip
         for j, (i, (F_i, G_i, col)) in enumerate(zip(add_ids, entries, strict=True)):
             if col is None:
@@ -903,7 +905,7 @@ class Stepper:
                 continue
             if abs(loss) <= 100.0 * np.finfo(np.float64).eps * energy_scale:
                 continue  # rounding-level loss (persistent contact): nothing to restore
-            w = blk.constraint.jacobian(q1, rows=weight != 0.0).T @ weight
+            w = blk.constraint.jacobian_rows(q1, rows=weight != 0.0).transpose_times(weight)
             u = self._kick_direction(w)
             Mu = self.model.mass @ u
             a = float(u @ Mu)

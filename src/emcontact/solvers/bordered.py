@@ -72,6 +72,9 @@ class BorderedSystem:
             they count as dropped and added, and their columns and rows are part of
             ``added_columns`` and ``added_rows``. None: every held row that is wanted keeps its
             held values.
+        dropped_columns: The columns of :math:`K_H^{-1} U` of all dropped rows as one block,
+            in increasing id, kept by reference (not copied); ``known`` then covers the added
+            rows only. *Shape:* ``(n + h, |R|)``.
 
     Attributes:
         solved_columns: How many columns of :math:`K_H^{-1} U` the constructor solved for
@@ -93,6 +96,7 @@ class BorderedSystem:
         added_rows: sp.spmatrix,
         known: Sequence[FloatArray | None] | None = None,
         refresh: IntArray | None = None,
+        dropped_columns: FloatArray | None = None,
     ) -> None:
         """Solve for :math:`K_H^{-1} U` and factorise the Schur complement."""
         held = np.asarray(held, dtype=np.int64)
@@ -133,6 +137,13 @@ class BorderedSystem:
             shape=(C.shape[0], self._C_cols.size),
         )
         k = e + dropped_pos.size
+        if dropped_columns is not None:
+            if dropped_columns.shape != (n + h, dropped_pos.size):
+                raise ValueError(
+                    f"dropped columns of shape {dropped_columns.shape}, expected "
+                    f"{(n + h, dropped_pos.size)}"
+                )
+            k = e  # the columns solved for or copied here: the added rows' only
         if known is not None and len(known) != k:
             raise ValueError(f"{len(known)} known columns for a border of {k}")
         todo = np.array([j for j in range(k) if known is None or known[j] is None], dtype=np.int64)
@@ -147,29 +158,35 @@ class BorderedSystem:
         W_new = np.asarray(solve(U)) if todo.size else np.zeros((n + h, 0))
         if W_new.shape != (n + h, todo.size):
             raise ValueError(f"solve returned shape {W_new.shape}, expected {(n + h, todo.size)}")
-        W = np.empty((n + h, k), order="F")
-        W[:, todo] = W_new
-        for j in range(k):
-            if known is not None and known[j] is not None:
-                col = np.asarray(known[j], dtype=np.float64)
-                if col.shape != (n + h,):
-                    raise ValueError(f"known column {j} of shape {col.shape}, expected ({n + h},)")
-                W[:, j] = col
-        self._W = W
+        if todo.size == k and W_new.flags.f_contiguous:
+            W = W_new  # all columns new: no copy
+        else:
+            W = np.empty((n + h, k), order="F")
+            W[:, todo] = W_new
+            for j in range(k):
+                if known is not None and known[j] is not None:
+                    col = np.asarray(known[j], dtype=np.float64)
+                    if col.shape != (n + h,):
+                        raise ValueError(
+                            f"known column {j} of shape {col.shape}, expected ({n + h},)"
+                        )
+                    W[:, j] = col
+        # K_H^{-1} U in one or two blocks: the columns above, then those of dropped_columns
+        self._blocks = [W] if dropped_columns is None else [W, dropped_columns]
         self.solved_columns = int(todo.size)
-        S = self._apply_V(W)
+        S = np.hstack([self._apply_V(B) for B in self._blocks])
         if not np.all(np.isfinite(S)):
             raise SolverError("the bordered system's Schur complement is not finite")
-        if k:
+        if S.shape[1]:
             v_norm = np.concatenate(
                 [np.sqrt(np.asarray(self._C_E.multiply(self._C_E).sum(axis=1)).ravel()),
                  np.ones(dropped_pos.size)]
             )  # fmt: skip
-            w_norm = np.sqrt(np.einsum("ij,ij->j", W, W))
+            w_norm = np.concatenate([np.sqrt(np.einsum("ij,ij->j", B, B)) for B in self._blocks])
             scaled = S / np.outer(np.maximum(v_norm, 1e-300), np.maximum(w_norm, 1e-300))
             if np.linalg.svd(scaled, compute_uv=False)[-1] < SCHUR_SINGULAR_BELOW:
                 raise SolverError("the changed constraint rows make the bordered system singular")
-        self._lu = sla.lu_factor(S, check_finite=False) if k else None
+        self._lu = sla.lu_factor(S, check_finite=False) if S.shape[1] else None
         self._solve = solve
 
     @property
@@ -182,12 +199,16 @@ class BorderedSystem:
 
         *Shape:* ``(n + h,)``.
         """
-        return self._W[:, j].copy()
+        for B in self._blocks:
+            if j < B.shape[1]:
+                return B[:, j].copy()
+            j -= B.shape[1]
+        raise IndexError("column index out of range")
 
     @property
     def border(self) -> int:
         """Size of the Schur complement, k = |E| + |R|."""
-        return int(self._W.shape[1])
+        return int(sum(B.shape[1] for B in self._blocks))
 
     def _apply_V(self, Y: FloatArray) -> FloatArray:
         """V Y for one vector ``(n + h,)`` or the columns of ``(n + h, k)``."""
@@ -210,7 +231,10 @@ class BorderedSystem:
             c = np.zeros(self.border)
             c[: self._e] = c_rows[self._added_rows_pos]
             z = sla.lu_solve(self._lu, self._apply_V(y) - c, check_finite=False)
-            y = y - self._W @ z
+            start = 0
+            for B in self._blocks:
+                y = y - B @ z[start : start + B.shape[1]]
+                start += B.shape[1]
             out[n + self._added_rows_pos] = z[: self._e]
         out[:n] = y[:n]
         out[n + self._kept_rows] = y[n + self._kept_held]

@@ -33,7 +33,11 @@ from emcontact.contact.mortar_segments_3d import (
     pair_frame,
     segment_pair,
 )
-from emcontact.contact.mortar_tangents_3d import segment_pair_gradient
+from emcontact.contact.mortar_tangents_3d import (
+    plane_jacobian,
+    plane_jacobian_complex_step,
+    segment_pair_gradient,
+)
 from emcontact.contact.projected_gradient import (
     RIGID_RTOL,
     net_force_and_torque_3d,
@@ -508,6 +512,20 @@ def test_forward_mode_gradient_against_the_complex_step() -> None:
         assert scale > 0.0, name
         err = np.abs(grad[p] - ref[p]).max() / scale
         assert err <= FORWARD_TOL, (name, err, FORWARD_TOL)
+
+
+def test_analytic_plane_jacobian_against_the_complex_step() -> None:
+    """The frame's analytic derivatives equal the complex step of the projection."""
+    rng = np.random.default_rng(11)
+    cases = list(_gradient_cases().values()) + [rng.normal(0.0, 3.0, 24) for _ in range(20)]
+    for k, q in enumerate(cases):
+        xy = np.asarray(q, dtype=np.float64).reshape(8, 3)
+        jac = np.empty((24, 24))
+        ref = np.empty((24, 24))
+        plane_jacobian(xy, jac)
+        plane_jacobian_complex_step(xy, ref)
+        err = np.abs(jac - ref).max() / np.abs(ref).max()
+        assert err <= FORWARD_TOL, (k, err, FORWARD_TOL)
 
 
 def test_forward_mode_values_equal_the_value_kernel_bit_for_bit() -> None:

@@ -144,3 +144,39 @@ def test_refreshed_rows_enter_with_their_new_values() -> None:
         BorderedSystem(lambda b: np.linalg.solve(K_held, b), n, H, N,
                        sp.csr_matrix(B_new[:, E]), sp.csr_matrix(C_new[E]),
                        refresh=np.array([1]))  # fmt: skip
+
+
+def test_dropped_columns_as_one_block() -> None:
+    """Every held row refreshed, the columns of dropping them passed as one block (as a step
+    that refreshes its rows does): the same solution, and only the added rows are solved for."""
+    A, B, C = _problem(31)
+    n = A.shape[0]
+    H = np.array([1, 3, 4, 7], dtype=np.int64)
+    K_held = _kkt(A, B, C, H)
+    rng = np.random.default_rng(6)
+    B_new, C_new = B + 0.2 * rng.standard_normal(B.shape), C + 0.2 * rng.standard_normal(C.shape)
+    N = np.array([0, 3, 4, 7], dtype=np.int64)
+    calls: list[int] = []
+
+    def solve(b: np.ndarray) -> np.ndarray:
+        calls.append(1 if b.ndim == 1 else b.shape[1])
+        return np.linalg.solve(K_held, b)
+
+    U = np.zeros((n + H.size, H.size))
+    U[n + np.arange(H.size), np.arange(H.size)] = -1.0
+    drops = np.asfortranarray(np.linalg.solve(K_held, U))
+    system = BorderedSystem(
+        solve, n, H, N, sp.csr_matrix(B_new[:, N]), sp.csr_matrix(C_new[N]),
+        refresh=np.array([3, 4, 7]), dropped_columns=drops,
+    )  # fmt: skip
+    assert system.solved_columns == N.size and calls == [N.size]
+    assert system.border == N.size + H.size
+    np.testing.assert_array_equal(system.column(N.size + 2), drops[:, 2])
+    rhs = rng.standard_normal(n + N.size)
+    x_ref = np.linalg.solve(_kkt(A, B_new, C_new, N), rhs)
+    err = np.linalg.norm(system.solve(rhs) - x_ref) / np.linalg.norm(x_ref)
+    print(f"dropped columns as one block: relative error {err:.1e} (tolerance 1e-12)")
+    assert err <= 1e-12
+    with pytest.raises(ValueError, match="dropped columns"):
+        BorderedSystem(solve, n, H, N, sp.csr_matrix(B_new[:, N]), sp.csr_matrix(C_new[N]),
+                       refresh=np.array([3, 4, 7]), dropped_columns=drops[:, :2])  # fmt: skip
