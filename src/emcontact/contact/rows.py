@@ -46,6 +46,9 @@ class SurfaceRows:
         self._pair_rows = np.empty((0, 1), dtype=np.int64)
         self._dofs = np.empty((0, 4), dtype=np.int64)
         self._row_index: tuple[np.ndarray, np.ndarray] | None = None
+        # (pairs, row, col) of the last subset's triplets: a solve asks for the same rows'
+        # pairs in every iteration
+        self._subset_index: tuple[IntArray, np.ndarray, np.ndarray] | None = None
 
     def step_memory(self) -> dict[str, IntArray]:
         """Arrays that carry over from one step to the next (saved in checkpoints): none."""
@@ -73,6 +76,7 @@ class SurfaceRows:
         self._pair_rows = pair_rows
         self._dofs = pair_dofs(nodes, self._dim)
         self._row_index = None
+        self._subset_index = None
 
     @property
     def label(self) -> str:
@@ -151,9 +155,12 @@ class SurfaceRows:
         """Row blocks ``g`` of the pairs ``pairs`` (None: all) as ``(n_rows, n_dofs)`` triplets."""
         if pairs is None:
             return self._rows_triplets(g)
-        return rows_triplets(
-            g, self._pair_rows[pairs], self._dofs[pairs], self.n_rows, self._n_dofs
-        )
+        kept = self._subset_index
+        if kept is not None and kept[1].size == g.size and np.array_equal(kept[0], pairs):
+            return Triplets(kept[1], kept[2], g.ravel(), (self.n_rows, self._n_dofs))
+        t = rows_triplets(g, self._pair_rows[pairs], self._dofs[pairs], self.n_rows, self._n_dofs)
+        self._subset_index = (pairs.copy(), t.row, t.col)
+        return t
 
     def _loaded_pairs(self, lam: FloatArray) -> tuple[FloatArray, IntArray]:
         """Multipliers of each pair's rows and the pairs where any of them is non-zero.
