@@ -241,6 +241,22 @@ def _cross_into(a0, a1, a2, b0, b1, b2, out):  # type: ignore[no-untyped-def]
     out[2] = a0 * b1 - a1 * b0
 
 
+@numba.njit(cache=True, inline="always")
+def _mortar_columns(xy, jac):  # type: ignore[no-untyped-def]
+    """Zero ``jac`` and fill its mortar columns (the frame itself); returns the frame."""
+    for r in range(24):
+        for c in range(24):
+            jac[r, c] = 0.0
+    fr = pair_frame(xy[:4])
+    for i in range(4):
+        for d in range(3):
+            c = 12 + 3 * i + d
+            jac[8 + 2 * i, c] = fr[1, d]
+            jac[8 + 2 * i + 1, c] = fr[2, d]
+            jac[20 + i, c] = fr[3, d]
+    return fr
+
+
 @numba.njit(cache=True)
 def plane_jacobian(xy, jac):  # type: ignore[no-untyped-def]
     r"""Derivatives of the plane data (s, m, h_s, h_m) with respect to the pair coordinates.
@@ -266,16 +282,7 @@ def plane_jacobian(xy, jac):  # type: ignore[no-untyped-def]
     :math:`(\dot p - \dot c)\cdot t + (p - c)\cdot\dot t`. Tested against
     :func:`plane_jacobian_complex_step`. *Shapes:* xy ``(8, 3)`` (real), jac ``(24, 24)``.
     """
-    for r in range(24):
-        for c in range(24):
-            jac[r, c] = 0.0
-    fr = pair_frame(xy[:4])
-    for i in range(4):
-        for d in range(3):
-            c = 12 + 3 * i + d
-            jac[8 + 2 * i, c] = fr[1, d]
-            jac[8 + 2 * i + 1, c] = fr[2, d]
-            jac[20 + i, c] = fr[3, d]
+    fr = _mortar_columns(xy, jac)
     d1 = np.empty(3)
     d2 = np.empty(3)
     e = np.empty(3)
@@ -369,16 +376,7 @@ def plane_jacobian_complex_step(xy, jac):  # type: ignore[no-untyped-def]
     The reference the analytic derivatives are tested against (12 complex evaluations of the
     frame and the projection). *Shapes:* xy ``(8, 3)`` (real), jac ``(24, 24)``.
     """
-    for r in range(24):
-        for c in range(24):
-            jac[r, c] = 0.0
-    fr = pair_frame(xy[:4])
-    for i in range(4):
-        for d in range(3):
-            c = 12 + 3 * i + d
-            jac[8 + 2 * i, c] = fr[1, d]
-            jac[8 + 2 * i + 1, c] = fr[2, d]
-            jac[20 + i, c] = fr[3, d]
+    _mortar_columns(xy, jac)
     xc = np.empty((8, 3), dtype=np.complex128)
     s = np.empty((4, 2), dtype=np.complex128)
     m = np.empty((4, 2), dtype=np.complex128)
