@@ -280,7 +280,9 @@ def plane_jacobian(xy, jac):  # type: ignore[no-untyped-def]
 
     and each projected coordinate :math:`(p - c)\cdot t` changes by
     :math:`(\dot p - \dot c)\cdot t + (p - c)\cdot\dot t`. Tested against
-    :func:`plane_jacobian_complex_step`. *Shapes:* xy ``(8, 3)`` (real), jac ``(24, 24)``.
+    :func:`plane_jacobian_complex_step`. A face with crossed diagonals (``N = 0``) or with
+    ``e'`` = 0 keeps zero nonmortar columns: the segmentation rejects such faces before any
+    derivative is taken. *Shapes:* xy ``(8, 3)`` (real), jac ``(24, 24)``.
     """
     fr = _mortar_columns(xy, jac)
     d1 = np.empty(3)

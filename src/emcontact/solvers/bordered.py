@@ -57,7 +57,8 @@ class BorderedSystem:
     r"""The wanted system of the module docstring, solved with a held factorisation.
 
     Args:
-        solve: Solves with the held factors, ``(n + h,)`` or ``(n + h, k)`` right-hand sides.
+        solve: Solves with the held factors, ``(n + h,)`` or ``(n + h, k)`` right-hand sides;
+            returns new arrays (the columns it returns are kept, not copied).
         n: Number of unknowns before the multipliers.
         held: Row ids of the held set ``H``, increasing. *Shape:* ``(h,)``.
         rows: Row ids of the wanted set ``N``, increasing. *Shape:* ``(m,)``.
@@ -155,7 +156,7 @@ class BorderedSystem:
             U[:n, : new_added.size] = B.toarray()
         new_dropped = todo[todo >= e] - e
         U[self._dropped[new_dropped], new_added.size + np.arange(new_dropped.size)] = -1.0
-        W_new = np.asarray(solve(U)) if todo.size else np.zeros((n + h, 0))
+        W_new = np.asarray(solve(U), dtype=np.float64) if todo.size else np.zeros((n + h, 0))
         if W_new.shape != (n + h, todo.size):
             raise ValueError(f"solve returned shape {W_new.shape}, expected {(n + h, todo.size)}")
         if todo.size == k and W_new.flags.f_contiguous:
@@ -199,11 +200,13 @@ class BorderedSystem:
 
         *Shape:* ``(n + h,)``.
         """
+        if not 0 <= j < self.border:
+            raise IndexError(f"column {j} of a border of {self.border}")
         for B in self._blocks:
             if j < B.shape[1]:
                 return B[:, j].copy()
             j -= B.shape[1]
-        raise IndexError("column index out of range")
+        raise AssertionError("unreachable")
 
     @property
     def border(self) -> int:

@@ -172,6 +172,9 @@ def test_dropped_columns_as_one_block() -> None:
     assert system.solved_columns == N.size and calls == [N.size]
     assert system.border == N.size + H.size
     np.testing.assert_array_equal(system.column(N.size + 2), drops[:, 2])
+    for j in (-1, system.border):
+        with pytest.raises(IndexError, match="column"):
+            system.column(j)
     rhs = rng.standard_normal(n + N.size)
     x_ref = np.linalg.solve(_kkt(A, B_new, C_new, N), rhs)
     err = np.linalg.norm(system.solve(rhs) - x_ref) / np.linalg.norm(x_ref)
