@@ -81,6 +81,12 @@ N_PLANE = 16
 PLANE_STEP = 1e-170
 """Imaginary step of the complex-step derivative of the projection (its square underflows)."""
 
+# d d1/d x_a, d d2/d x_a and d e/d x_a of the frame's diagonals d1 = x_2 - x_0, d2 = x_3 - x_1
+# and axis e = (x_1 - x_0) + (x_2 - x_3) (plane_jacobian)
+_SIGN_D1 = np.array([-1.0, 0.0, 1.0, 0.0])
+_SIGN_D2 = np.array([0.0, -1.0, 0.0, 1.0])
+_SIGN_E = np.array([-1.0, 1.0, 1.0, -1.0])
+
 
 @numba.njit(cache=True, inline="always")
 def _distance_tangent(dclip, k, k1, ex, ey, rx, ry, dpts, i, out):  # type: ignore[no-untyped-def]
@@ -321,9 +327,6 @@ def plane_jacobian(xy, jac):  # type: ignore[no-untyped-def]
     dt2 = np.empty(3)
     de = np.empty(3)
     dep = np.empty(3)
-    sign_d1 = np.array([-1.0, 0.0, 1.0, 0.0])  # d d1 / d x_a
-    sign_d2 = np.array([0.0, -1.0, 0.0, 1.0])  # d d2 / d x_a
-    sign_e = np.array([-1.0, 1.0, 1.0, -1.0])  # d e / d x_a
     for a in range(4):
         for d in range(3):
             col = 3 * a + d
@@ -331,9 +334,9 @@ def plane_jacobian(xy, jac):  # type: ignore[no-untyped-def]
                 dd1[k] = 0.0
                 dd2[k] = 0.0
                 de[k] = 0.0
-            dd1[d] = sign_d1[a]
-            dd2[d] = sign_d2[a]
-            de[d] = sign_e[a]
+            dd1[d] = _SIGN_D1[a]
+            dd2[d] = _SIGN_D2[a]
+            de[d] = _SIGN_E[a]
             _cross_into(dd1[0], dd1[1], dd1[2], d2[0], d2[1], d2[2], dN)
             _cross_into(d1[0], d1[1], d1[2], dd2[0], dd2[1], dd2[2], tmp)
             for k in range(3):
