@@ -309,35 +309,47 @@ def test_contact_steps_on_a_held_factorisation_match_fresh_factorisations(
 def test_a_late_active_set_check_frees_newton_from_a_wrong_set(
     monkeypatch: pytest.MonkeyPatch,
 ) -> None:
-    """The coarse tori (26 x 10 cells) at t = 2.5825: the one active row belongs to a node
-    whose body is leaving the contact, and with its gap held at zero Newton cycles between two
-    iterates (without the late check of the active set the run stops there, after four step
-    cuts). The check at iteration ``ACTIVE_SET_LATE_CHECK`` drops the row (its multiplier is
-    tensile) and the run goes on, conserving as everywhere else."""
-    late: list[int] = []
+    """The coarse tori (26 x 10 cells) at t = 2.58: the one active row belongs to a node whose
+    body is leaving the contact, and with its gap held at zero Newton does not converge (the
+    weighted gap is far from zero at every iterate, so the early check's bounds are never met).
+    The check at iteration ``ACTIVE_SET_LATE_CHECK`` drops the row (its multiplier is tensile)
+    and the step converges, conserving as everywhere else. Without the late check the same run
+    fails that step and has to cut it."""
+    late: list[tuple[float, int]] = []
     attempt = stepper_module.Stepper._newton_attempt
 
-    def recorded(self: Any, *args: Any) -> Any:
-        sol = attempt(self, *args)
-        far = sol.residual_norm > stepper_module.ACTIVE_SET_CHECK * sol.residual_reference
-        if not sol.settled and far:  # stopped by a set check above the early check's bound
-            late.append(sol.iterations)
+    def recorded(self: Any, state: Any, *args: Any) -> Any:
+        sol = attempt(self, state, *args)
+        if not sol.settled and sol.iterations >= stepper_module.ACTIVE_SET_LATE_CHECK:
+            late.append((float(state.t), sol.iterations))  # stopped by the late set check
         return sol
 
     monkeypatch.setattr(stepper_module.Stepper, "_newton_attempt", recorded)
     overrides = [*COARSE_TORI_26, "simulation.end_time=2.62"]
     res = simulate(load_scenario("tori", overrides=overrides))
     h, dE, dL, dJ, min_gap = _measured(res)
+    cuts = int(h["step_cuts"].sum())
     print(
         f"\ncoarse tori (26 x 10) to t = {res.final_state.t:.4g}: {len(late)} solve(s) stopped "
-        f"by the late active-set check (after {late} iterations), {int(h['step_cuts'].sum())} "
-        f"step cuts; energy {dE:.1e} (tol 1e-8), L {dL:.1e}, J {dJ:.1e} (tol 1e-10), min gap "
+        f"by the late active-set check (step start, iterations: {late}), {cuts} step cuts; "
+        f"energy {dE:.1e} (tol 1e-8), L {dL:.1e}, J {dJ:.1e} (tol 1e-10), min gap "
         f"{min_gap:.1e} (tol {-1e-8 * 24.0:.1e})"
     )
     assert res.final_state.t >= 2.62 - 1e-9
-    assert late  # the set changed at a late check
+    assert any(2.57 < t < 2.59 for t, _ in late)  # the set changed at a late check
+    assert cuts == 0
     assert dE <= 1e-8 and dL <= 1e-10 and dJ <= 1e-10
     assert min_gap >= -1e-8 * 24.0
+
+    # the same run without the late check: Newton fails the step from t = 2.58
+    monkeypatch.setattr(stepper_module, "ACTIVE_SET_LATE_CHECK", 10**6)
+    late.clear()
+    without = simulate(load_scenario("tori", overrides=overrides))
+    hw = without.history
+    cut_at = [float(t) for t, c in zip(hw["time"], hw["step_cuts"], strict=True) if c]
+    print(f"without the late check: step cuts on the steps ending at t = {cut_at}")
+    assert not late
+    assert any(2.57 < t < 2.6 for t in cut_at)
 
 
 @pytest.mark.parametrize("method", ["mortar", "node_to_segment"])

@@ -26,6 +26,54 @@ def _transpose_times(row, col, data, x, n_cols):  # type: ignore[no-untyped-def]
     return out
 
 
+@numba.njit(cache=True)
+def _rows_csr(row, col, data, select, n_cols):  # type: ignore[no-untyped-def]
+    """Canonical CSR arrays of the rows ``select`` (the others empty), exact zeros left out.
+
+    Duplicates add up in entry order; each row's columns come out sorted.
+    """
+    n_rows = select.shape[0]
+    start = np.zeros(n_rows + 1, dtype=np.int64)
+    for e in range(data.shape[0]):
+        if select[row[e]] and data[e] != 0.0:
+            start[row[e] + 1] += 1
+    for r in range(n_rows):
+        start[r + 1] += start[r]
+    fill = start[:-1].copy()
+    order = np.empty(start[n_rows], dtype=np.int64)  # the entries row by row, in entry order
+    for e in range(data.shape[0]):
+        r = row[e]
+        if select[r] and data[e] != 0.0:
+            order[fill[r]] = e
+            fill[r] += 1
+    slot = np.full(n_cols, -1, dtype=np.int64)
+    indptr = np.zeros(n_rows + 1, dtype=np.int64)
+    cols = np.empty(start[n_rows], dtype=np.int64)
+    vals = np.empty(start[n_rows])
+    indices = np.empty(start[n_rows], dtype=np.int64)
+    out = np.empty(start[n_rows])
+    k = 0
+    for r in range(n_rows):
+        k0 = k
+        for t in range(start[r], start[r + 1]):
+            e = order[t]
+            c = col[e]
+            if slot[c] < 0:
+                slot[c] = k
+                cols[k] = c
+                vals[k] = data[e]
+                k += 1
+            else:
+                vals[slot[c]] += data[e]
+        perm = np.argsort(cols[k0:k])
+        for t in range(k - k0):
+            indices[k0 + t] = cols[k0 + perm[t]]
+            out[k0 + t] = vals[k0 + perm[t]]
+            slot[cols[k0 + t]] = -1
+        indptr[r + 1] = k
+    return indptr, indices[:k].copy(), out[:k].copy()
+
+
 @dataclass(frozen=True, slots=True)
 class Triplets:
     """A sparse matrix as COO triplets; duplicates add up.
@@ -70,6 +118,24 @@ class Triplets:
             self.row, self.col, np.ascontiguousarray(self.data, dtype=np.float64), xv,
             self.shape[1],
         )  # fmt: skip
+        return out
+
+    def rows_csr(self, rows: np.ndarray) -> sp.csr_matrix:
+        """The rows ``rows`` (a mask) as a canonical CSR matrix, the other rows empty.
+
+        Sorted columns, duplicates summed in entry order, exact zeros not stored (the same
+        matrix as scipy's conversion with ``eliminate_zeros``, up to the order of the sums).
+        *Shape:* ``self.shape``.
+        """
+        select = np.asarray(rows, dtype=np.bool_)
+        if select.shape != (self.shape[0],):
+            raise ValueError(f"row mask of shape {select.shape}, expected ({self.shape[0]},)")
+        indptr, indices, data = _rows_csr(
+            self.row, self.col, np.ascontiguousarray(self.data, dtype=np.float64), select,
+            self.shape[1],
+        )  # fmt: skip
+        out = sp.csr_matrix((data, indices, indptr), shape=self.shape)
+        out.has_canonical_format = True  # sorted, unique by construction
         return out
 
 

@@ -18,8 +18,8 @@ For a pair with nonmortar nodes :math:`x_1 \dots x_4` and mortar nodes :math:`y_
    not a convex quad is seen edge-on and contributes nothing). A clip polygon whose area is below
    :data:`SLIVER_3D` of the nonmortar face's projected area is dropped, for the whole pair, so
    the sum rule holds either way;
-4. **triangulates** the clip polygon as a fan about its vertex average and integrates with the
-   7-point degree-5 rule per triangle;
+4. **triangulates** the (convex) clip polygon of ``n`` vertices as the fan of its ``n - 2``
+   triangles from its first vertex and integrates with the 7-point degree-5 rule per triangle;
 5. **back-projects** every Gauss point :math:`p` onto both faces (inverse of the projected
    bilinear maps, 2x2 Newton) and accumulates, with :math:`N` the nonmortar and :math:`\hat N`
    the mortar shape functions,
@@ -407,26 +407,22 @@ def clip_pair(s, sub, work, poly):  # type: ignore[no-untyped-def]
 
 @numba.njit(cache=True, inline="always")
 def fan_centre(poly, nv):  # type: ignore[no-untyped-def]
-    """Vertex average (ox, oy) of the clip polygon, the apex of the fan triangulation."""
-    ox = 0.0 * poly[0, 0]
-    oy = 0.0 * poly[0, 0]
-    for i in range(nv):
-        ox += poly[i, 0]
-        oy += poly[i, 1]
-    return ox / nv, oy / nv
+    """The apex (ox, oy) of the fan triangulation: the clip polygon's first vertex."""
+    return poly[0, 0], poly[0, 1]
 
 
 @numba.njit(cache=True, inline="always")
 def fan_triangle(poly, nv, t, ox, oy):  # type: ignore[no-untyped-def]
-    """Edge vectors a, b (from the apex to vertices t and t + 1) and area of fan triangle t.
+    """Edge vectors a, b (from the apex to vertices t + 1 and t + 2) and area of fan triangle t.
 
-    Returns ``(ax, ay, bx, by, area)``.
+    The clip polygon is convex (the intersection of two convex quads), so its ``nv - 2`` fan
+    triangles ``t = 0 .. nv - 3`` from the first vertex tile it. Returns ``(ax, ay, bx, by,
+    area)``.
     """
-    u = (t + 1) % nv
-    ax = poly[t, 0] - ox
-    ay = poly[t, 1] - oy
-    bx = poly[u, 0] - ox
-    by = poly[u, 1] - oy
+    ax = poly[t + 1, 0] - ox
+    ay = poly[t + 1, 1] - oy
+    bx = poly[t + 2, 0] - ox
+    by = poly[t + 2, 1] - oy
     return ax, ay, bx, by, 0.5 * _cross2(ax, ay, bx, by)
 
 
@@ -502,7 +498,7 @@ def segment_pair(xy, g, dmat, mmat, poly):  # type: ignore[no-untyped-def]
     lm = np.empty(2, dtype=xy.dtype)
     ns = np.empty(4, dtype=xy.dtype)
     nm = np.empty(4, dtype=xy.dtype)
-    for t in range(nv):
+    for t in range(nv - 2):
         ax, ay, bx, by, area = fan_triangle(poly, nv, t, ox, oy)
         for q in range(TRI_RULE.shape[0]):
             px = ox + TRI_RULE[q, 1] * ax + TRI_RULE[q, 2] * bx

@@ -456,16 +456,9 @@ def segment_pair_gradient(xy, g, dmat, mmat, grad):  # type: ignore[no-untyped-d
     dpoly = np.empty((MAX_POLY, 2, n_t))
     dwork = np.empty((MAX_POLY, 2, n_t))
     nv = _clip_tangent(sub, dsub, 4, s, dclip, work, dwork, poly, dpoly)  # the same polygon
-    ox, oy = fan_centre(poly, nv)
-    dox = np.zeros(n_t)
-    doy = np.zeros(n_t)
-    for i in range(nv):
-        for j in range(n_t):
-            dox[j] += dpoly[i, 0, j]
-            doy[j] += dpoly[i, 1, j]
-    for j in range(n_t):
-        dox[j] /= nv
-        doy[j] /= nv
+    ox, oy = fan_centre(poly, nv)  # the first vertex
+    dox = dpoly[0, 0]
+    doy = dpoly[0, 1]
     ls = np.empty(2)
     lm = np.empty(2)
     ns = np.empty(4)
@@ -483,14 +476,13 @@ def segment_pair_gradient(xy, g, dmat, mmat, grad):  # type: ignore[no-untyped-d
     dnm = np.empty((4, n_t))
     dgap = np.empty(n_t)
     dg = np.zeros((4, n_t))
-    for t in range(nv):
-        u = (t + 1) % nv
+    for t in range(nv - 2):
         ax, ay, bx, by, area = fan_triangle(poly, nv, t, ox, oy)
         for j in range(n_t):
-            dax[j] = dpoly[t, 0, j] - dox[j]
-            day[j] = dpoly[t, 1, j] - doy[j]
-            dbx[j] = dpoly[u, 0, j] - dox[j]
-            dby[j] = dpoly[u, 1, j] - doy[j]
+            dax[j] = dpoly[t + 1, 0, j] - dox[j]
+            day[j] = dpoly[t + 1, 1, j] - doy[j]
+            dbx[j] = dpoly[t + 2, 0, j] - dox[j]
+            dby[j] = dpoly[t + 2, 1, j] - doy[j]
             darea[j] = 0.5 * (dax[j] * by + ax * dby[j] - day[j] * bx - ay * dbx[j])
         for q in range(TRI_RULE.shape[0]):
             r1 = TRI_RULE[q, 1]

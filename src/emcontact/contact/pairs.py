@@ -13,6 +13,7 @@ sets of :class:`emcontact.mesh.mesh.Mesh` are. Global node ``k`` owns the coordi
 
 from __future__ import annotations
 
+import numba
 import numpy as np
 
 from emcontact._typing import FloatArray, IntArray
@@ -69,21 +70,53 @@ def nts_pair_nodes(
     return np.ascontiguousarray(nodes), which
 
 
-def gather_pair_coordinates(x: FloatArray, pair_nodes: IntArray) -> FloatArray:
+@numba.njit(cache=True)
+def _gather(x, nodes, pairs):  # type: ignore[no-untyped-def]
+    """out[p] = x[nodes[pairs[p]]].ravel() (all pairs in order where ``pairs`` is empty)."""
+    every = pairs.shape[0] == 0
+    n_p = nodes.shape[0] if every else pairs.shape[0]
+    k = nodes.shape[1]
+    dim = x.shape[1]
+    out = np.empty((n_p, k * dim))
+    for i in range(n_p):
+        p = i if every else pairs[i]
+        for a in range(k):
+            n = nodes[p, a]
+            for d in range(dim):
+                out[i, a * dim + d] = x[n, d]
+    return out
+
+
+def gather_pair_coordinates(
+    x: FloatArray, pair_nodes: IntArray, pairs: IntArray | None = None
+) -> FloatArray:
     """Local coordinates of each pair, node by node.
 
     Args:
         x: Node positions. *Shape:* ``(n_nodes, dim)``, dim = 2 or 3.
         pair_nodes: Nodes of each pair. *Shape:* ``(n_pairs, k)``.
+        pairs: The pairs to gather, in this order (None: all). *Shape:* ``(m,)``.
 
     Returns:
-        ``x[pair_nodes]`` flattened per pair. *Shape:* ``(n_pairs, dim k)``.
+        ``x[pair_nodes[pairs]]`` flattened per pair, one compiled pass.
+        *Shape:* ``(m, dim k)``.
     """
-    xx = np.asarray(x, dtype=np.float64)
-    nodes = np.asarray(pair_nodes, dtype=np.int64)
+    xx = np.ascontiguousarray(x, dtype=np.float64)
+    nodes = np.ascontiguousarray(pair_nodes, dtype=np.int64)
     if xx.ndim != 2 or xx.shape[1] not in (2, 3) or nodes.ndim != 2:
         raise ValueError("x must have shape (n_nodes, 2 or 3) and pair_nodes shape (n_pairs, k)")
-    return np.ascontiguousarray(xx[nodes].reshape(nodes.shape[0], -1))
+    if pairs is None:
+        which = np.zeros(0, dtype=np.int64)
+    else:
+        which = np.ascontiguousarray(pairs, dtype=np.int64)
+        if which.size == 0:
+            return np.empty((0, xx.shape[1] * nodes.shape[1]))
+    if nodes.size and (nodes.min() < 0 or nodes.max() >= xx.shape[0]):
+        raise IndexError("pair_nodes outside the node range")
+    if which.size and (which.min() < 0 or which.max() >= nodes.shape[0]):
+        raise IndexError("pairs outside the pair range")
+    out: FloatArray = _gather(xx, nodes, which)
+    return out
 
 
 def nodal_weighted_gaps_2d(

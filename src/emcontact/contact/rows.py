@@ -149,7 +149,7 @@ class SurfaceRows:
         """Coordinates of the pairs ``pairs`` (None: all). *Shape:* ``(n, dim k)``."""
         if pairs is None:
             return self._local(q)
-        return gather_pair_coordinates(q.reshape(-1, self._dim), self._nodes[pairs])
+        return gather_pair_coordinates(q.reshape(-1, self._dim), self._nodes, pairs)
 
     def _triplets(self, g: FloatArray, pairs: IntArray | None) -> Triplets:
         """Row blocks ``g`` of the pairs ``pairs`` (None: all) as ``(n_rows, n_dofs)`` triplets."""

@@ -205,6 +205,9 @@ def _close(a: float, b: float) -> bool:
 _SparseRow = tuple[IntArray, FloatArray]
 """One row of a CSR matrix: its column indices and values, in the matrix's order."""
 
+_ColumnRef = tuple[FloatArray, int]
+"""A solved column of a bordered system: (block, column of the block), not copied."""
+
 
 def _row_of(M: sp.csr_matrix, r: int) -> _SparseRow:
     """Row ``r`` of ``M`` (copies): *shapes* ``(k,)`` and ``(k,)``, k its stored entries."""
@@ -301,10 +304,11 @@ class Stepper:
         self._reuse_active = np.zeros(model.n_contact_rows, dtype=bool)
         # the columns of the bordered systems built with the held factorisation (its matrix
         # object is _border_owner): contact row id -> (F_E row, G_E row, solved column) for
-        # added rows, -> solved column for dropped ones
+        # added rows, -> solved column for dropped ones; a solved column is (block, column)
+        # of the border that solved it (kept by reference)
         self._border_owner: sp.csr_matrix | None = None
-        self._border_added: dict[int, tuple[_SparseRow, _SparseRow, FloatArray | None]] = {}
-        self._border_dropped: dict[int, FloatArray] = {}
+        self._border_added: dict[int, tuple[_SparseRow, _SparseRow, _ColumnRef | None]] = {}
+        self._border_dropped: dict[int, _ColumnRef] = {}
         # the columns that drop every held row, for the factorisation _drops_owner
         self._drops_owner: sp.csr_matrix | None = None
         self._drops: FloatArray | None = None
@@ -495,8 +499,8 @@ class Stepper:
             if not new.any():
                 continue
             c = blk.constraint
-            F = sp.csr_matrix(c.force_rows(q_n, q1, mode, rows=new).tocoo())
-            G = sp.csr_matrix(c.jacobian_rows(q1, rows=new).tocoo())
+            F = c.force_rows(q_n, q1, mode, rows=new).rows_csr(new)
+            G = c.jacobian_rows(q1, rows=new).rows_csr(new)
             for k in np.flatnonzero(new).tolist():
                 self._border_added[sl.start + k] = (_row_of(F, k), _row_of(G, k), None)
         n = self.model.n_dofs
@@ -518,11 +522,11 @@ class Stepper:
             dropped_columns=drops,
         )  # fmt: skip
         for j, (i, (F_i, G_i, col)) in enumerate(zip(add_ids, entries, strict=True)):
-            if col is None:
-                self._border_added[i] = (F_i, G_i, border.column(j))
+            if col is None:  # the solved column, by reference (its block stays alive)
+                self._border_added[i] = (F_i, G_i, border.column_ref(j))
         for j, i in enumerate(drop_ids):
             if not self._refresh_rows and i not in self._border_dropped:
-                self._border_dropped[i] = border.column(len(add_ids) + j)
+                self._border_dropped[i] = border.column_ref(len(add_ids) + j)
         if len(self._border_added) + len(self._border_dropped) > BORDER_CACHE:
             keep_a = set(add_ids) if BORDER_CACHE else set()
             keep_d = set(drop_ids) if BORDER_CACHE else set()

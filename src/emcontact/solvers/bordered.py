@@ -36,6 +36,7 @@ held values of ``A``, ``B_H`` and ``C_H`` (the Newton matrix of an earlier itera
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable, Sequence
 
 import numpy as np
@@ -67,8 +68,10 @@ class BorderedSystem:
         added_rows: :math:`C_E`, the rows of those rows. *Shape:* ``(e, n)``.
         known: Columns of :math:`K_H^{-1} U` solved for before with the same held factors,
             by column of ``U`` (added rows in increasing id, then dropped rows in increasing
-            id); None where unknown. Only the unknown columns are solved for. *Shape:* ``k``
-            entries of shape ``(n + h,)`` or None.
+            id); None where unknown. Only the unknown columns are solved for. An entry is an
+            array of shape ``(n + h,)`` (copied) or ``(block, c)``, column ``c`` of a block of
+            shape ``(n + h, b)`` such as :meth:`column_ref` returns (kept by reference, not
+            copied). *Length:* ``k``.
         refresh: Row ids of ``H`` that are also in ``N`` but enter with the given (new) values:
             they count as dropped and added, and their columns and rows are part of
             ``added_columns`` and ``added_rows``. None: every held row that is wanted keeps its
@@ -95,7 +98,7 @@ class BorderedSystem:
         rows: IntArray,
         added_columns: sp.spmatrix,
         added_rows: sp.spmatrix,
-        known: Sequence[FloatArray | None] | None = None,
+        known: Sequence[FloatArray | tuple[FloatArray, int] | None] | None = None,
         refresh: IntArray | None = None,
         dropped_columns: FloatArray | None = None,
     ) -> None:
@@ -144,10 +147,12 @@ class BorderedSystem:
                     f"dropped columns of shape {dropped_columns.shape}, expected "
                     f"{(n + h, dropped_pos.size)}"
                 )
-            k = e  # the columns solved for or copied here: the added rows' only
+            k = e  # the columns solved for, copied or referenced here: the added rows' only
         if known is not None and len(known) != k:
             raise ValueError(f"{len(known)} known columns for a border of {k}")
-        todo = np.array([j for j in range(k) if known is None or known[j] is None], dtype=np.int64)
+        entries = list(known) if known is not None else [None] * k
+        todo = np.array([j for j in range(k) if entries[j] is None], dtype=np.int64)
+        copied = [j for j in range(k) if isinstance(entries[j], np.ndarray)]
         # column-major: each column of U and W is contiguous (copied in and out whole)
         U = np.zeros((n + h, todo.size), order="F")
         new_added = todo[todo < e]
@@ -159,23 +164,47 @@ class BorderedSystem:
         W_new = np.asarray(solve(U), dtype=np.float64) if todo.size else np.zeros((n + h, 0))
         if W_new.shape != (n + h, todo.size):
             raise ValueError(f"solve returned shape {W_new.shape}, expected {(n + h, todo.size)}")
-        if todo.size == k and W_new.flags.f_contiguous:
-            W = W_new  # all columns new: no copy
-        else:
-            W = np.empty((n + h, k), order="F")
-            W[:, todo] = W_new
-            for j in range(k):
-                if known is not None and known[j] is not None:
-                    col = np.asarray(known[j], dtype=np.float64)
-                    if col.shape != (n + h,):
-                        raise ValueError(
-                            f"known column {j} of shape {col.shape}, expected ({n + h},)"
-                        )
-                    W[:, j] = col
-        # K_H^{-1} U in one or two blocks: the columns above, then those of dropped_columns
-        self._blocks = [W] if dropped_columns is None else [W, dropped_columns]
+        # K_H^{-1} U by blocks (B, positions in the border, columns of B or None for all)
+        blocks: list[tuple[FloatArray, IntArray, IntArray | None]] = []
+        if copied:
+            W = np.empty((n + h, todo.size + len(copied)), order="F")
+            W[:, : todo.size] = W_new
+            for t, j in enumerate(copied):
+                col = np.asarray(entries[j], dtype=np.float64)
+                if col.shape != (n + h,):
+                    raise ValueError(f"known column {j} of shape {col.shape}, expected ({n + h},)")
+                W[:, todo.size + t] = col
+            blocks.append((W, np.concatenate([todo, np.asarray(copied, dtype=np.int64)]), None))
+        elif todo.size:
+            blocks.append((W_new, todo, None))  # the solved columns as they come
+        referenced: dict[int, tuple[FloatArray, list[int], list[int]]] = {}
+        for j in range(k):
+            ref = entries[j]
+            if isinstance(ref, tuple):
+                block, c = ref
+                if block.shape[0] != n + h or not 0 <= c < block.shape[1]:
+                    raise ValueError(f"known column {j}: no column {c} in a block {block.shape}")
+                group = referenced.setdefault(id(block), (block, [], []))
+                group[1].append(j)
+                group[2].append(int(c))
+            elif ref is not None and not isinstance(ref, np.ndarray):
+                raise ValueError(f"known column {j} is neither an array nor a (block, column)")
+        for ref_block, ref_pos, ref_cols in referenced.values():
+            pos_a = np.asarray(ref_pos, dtype=np.int64)
+            blocks.append((ref_block, pos_a, np.asarray(ref_cols, dtype=np.int64)))
+        if dropped_columns is not None:
+            blocks.append((dropped_columns, k + np.arange(dropped_pos.size), None))
+        self._blocks = blocks
+        self._k = k + (dropped_pos.size if dropped_columns is not None else 0)
         self.solved_columns = int(todo.size)
-        S = np.hstack([self._apply_V(B) for B in self._blocks])
+        S = np.empty((self._k, self._k))
+        w_norm = np.empty(self._k)
+        for block, pos, cols in blocks:
+            S[:, pos] = self._apply_V(block, cols)
+            if cols is None:
+                w_norm[pos] = np.sqrt(np.einsum("ij,ij->j", block, block))
+            else:
+                w_norm[pos] = [math.sqrt(float(np.dot(block[:, c], block[:, c]))) for c in cols]
         if not np.all(np.isfinite(S)):
             raise SolverError("the bordered system's Schur complement is not finite")
         if S.shape[1]:
@@ -183,7 +212,6 @@ class BorderedSystem:
                 [np.sqrt(np.asarray(self._C_E.multiply(self._C_E).sum(axis=1)).ravel()),
                  np.ones(dropped_pos.size)]
             )  # fmt: skip
-            w_norm = np.concatenate([np.sqrt(np.einsum("ij,ij->j", B, B)) for B in self._blocks])
             scaled = S / np.outer(np.maximum(v_norm, 1e-300), np.maximum(w_norm, 1e-300))
             if np.linalg.svd(scaled, compute_uv=False)[-1] < SCHUR_SINGULAR_BELOW:
                 raise SolverError("the changed constraint rows make the bordered system singular")
@@ -195,28 +223,39 @@ class BorderedSystem:
         """Unknowns of the wanted system, n + |N|."""
         return self._n + self._m
 
+    def column_ref(self, j: int) -> tuple[FloatArray, int]:
+        """Column ``j`` of :math:`K_H^{-1} U` as ``(block, column of block)``, not copied.
+
+        For the ``known`` of a later border with the same held factors: the block is kept by
+        reference there. *Shape of block:* ``(n + h, c)``.
+        """
+        if not 0 <= j < self._k:
+            raise IndexError(f"column {j} of a border of {self._k}")
+        for block, pos, cols in self._blocks:
+            hit = np.flatnonzero(pos == j)
+            if hit.size:
+                c = int(hit[0]) if cols is None else int(cols[hit[0]])
+                return block, c
+        raise AssertionError("unreachable")
+
     def column(self, j: int) -> FloatArray:
         """Column ``j`` of :math:`K_H^{-1} U` (a copy, for the ``known`` of a later border).
 
         *Shape:* ``(n + h,)``.
         """
-        if not 0 <= j < self.border:
-            raise IndexError(f"column {j} of a border of {self.border}")
-        for B in self._blocks:
-            if j < B.shape[1]:
-                return B[:, j].copy()
-            j -= B.shape[1]
-        raise AssertionError("unreachable")
+        block, c = self.column_ref(j)
+        return block[:, c].copy()
 
     @property
     def border(self) -> int:
         """Size of the Schur complement, k = |E| + |R|."""
-        return int(sum(B.shape[1] for B in self._blocks))
+        return self._k
 
-    def _apply_V(self, Y: FloatArray) -> FloatArray:
-        """V Y for one vector ``(n + h,)`` or the columns of ``(n + h, k)``."""
-        top = self._C_compact @ Y[self._C_cols]
-        return np.concatenate([np.asarray(top), Y[self._dropped]], axis=0)
+    def _apply_V(self, Y: FloatArray, cols: IntArray | None = None) -> FloatArray:
+        """V Y for one vector ``(n + h,)`` or the columns ``cols`` of ``(n + h, c)``."""
+        top = self._C_compact @ (Y[self._C_cols] if cols is None else Y[self._C_cols][:, cols])
+        low = Y[self._dropped] if cols is None else Y[self._dropped][:, cols]
+        return np.concatenate([np.asarray(top), low], axis=0)
 
     def solve(self, rhs: FloatArray) -> FloatArray:
         """Solution of the wanted system. *Shapes:* rhs and result ``(n + |N|,)``."""
@@ -228,16 +267,19 @@ class BorderedSystem:
         b = np.zeros(n + self._h)
         b[:n] = rhs[:n]
         b[n + self._kept_held] = c_rows[self._kept_rows]
-        y = np.asarray(self._solve(b))
+        y = np.asarray(self._solve(b), dtype=np.float64)  # a new array: updated in place
         out = np.empty(self.size)
         if self._lu is not None:
             c = np.zeros(self.border)
             c[: self._e] = c_rows[self._added_rows_pos]
             z = sla.lu_solve(self._lu, self._apply_V(y) - c, check_finite=False)
-            start = 0
-            for B in self._blocks:
-                y = y - B @ z[start : start + B.shape[1]]
-                start += B.shape[1]
+            for block, pos, cols in self._blocks:
+                if cols is None:
+                    y -= block @ z[pos]
+                else:  # the referenced columns of the block, the others times zero
+                    zb = np.zeros(block.shape[1])
+                    zb[cols] = z[pos]
+                    y -= block @ zb
             out[n + self._added_rows_pos] = z[: self._e]
         out[:n] = y[:n]
         out[n + self._kept_rows] = y[n + self._kept_held]

@@ -115,6 +115,57 @@ def test_known_columns_are_not_solved_again() -> None:
                        sp.csr_matrix(C[[0, 5, 6]]), known[:2])  # fmt: skip
 
 
+def test_known_columns_by_reference_chain_over_borders() -> None:
+    """Known columns passed as (block, column) references of earlier borders, mixed with
+    copies and new ones, over three borders: each solves for its new columns only, keeps the
+    referenced blocks (no copy) and solves the wanted system."""
+    A, B, C = _problem(13)
+    n = A.shape[0]
+    H = np.array([1, 3, 4, 7], dtype=np.int64)
+    K_held = _kkt(A, B, C, H)
+    calls: list[int] = []
+
+    def solve(b: np.ndarray) -> np.ndarray:
+        calls.append(1 if b.ndim == 1 else b.shape[1])
+        return np.linalg.solve(K_held, b)
+
+    rng = np.random.default_rng(4)
+    first = BorderedSystem(solve, n, H, np.array([0, 3, 4, 5, 7]), sp.csr_matrix(B[:, [0, 5]]),
+                           sp.csr_matrix(C[[0, 5]]))  # fmt: skip
+    block0, _ = first.column_ref(0)
+    block1, c1 = first.column_ref(1)
+    assert np.shares_memory(block0, block1)  # one solved block
+    np.testing.assert_array_equal(first.column(1), block1[:, c1])
+    # adds 0, 5, 6 and drops 1, 4: 0 and 5 by reference, dropping 1 as a copy
+    N2 = np.array([0, 3, 5, 6, 7], dtype=np.int64)
+    known2 = [first.column_ref(0), first.column_ref(1), None, first.column(2), None]
+    calls.clear()
+    second = BorderedSystem(solve, n, H, N2, sp.csr_matrix(B[:, [0, 5, 6]]),
+                            sp.csr_matrix(C[[0, 5, 6]]), known2)  # fmt: skip
+    assert second.solved_columns == 2 and calls == [2]
+    # adds 0, 2, 5, 6 and drops 1, 3, 4: all but 2 and dropping 3 from the two earlier borders
+    N3 = np.array([0, 2, 5, 6, 7], dtype=np.int64)
+    known3 = [first.column_ref(0), None, first.column_ref(1), second.column_ref(2),
+              second.column_ref(3), None, second.column_ref(4)]  # fmt: skip
+    calls.clear()
+    third = BorderedSystem(solve, n, H, N3, sp.csr_matrix(B[:, [0, 2, 5, 6]]),
+                           sp.csr_matrix(C[[0, 2, 5, 6]]), known3)  # fmt: skip
+    assert third.solved_columns == 2 and calls == [2]
+    assert np.shares_memory(third.column_ref(0)[0], block0)  # kept by reference
+    for system, N in ((second, N2), (third, N3)):
+        rhs = rng.standard_normal(n + N.size)
+        x_ref = np.linalg.solve(_kkt(A, B, C, N), rhs)
+        err = np.linalg.norm(system.solve(rhs) - x_ref) / np.linalg.norm(x_ref)
+        print(f"border {N.tolist()} from references: relative error {err:.1e} (tol 1e-12)")
+        assert err <= 1e-12
+    with pytest.raises(ValueError, match="no column"):
+        bad: list = [(block0, 99), None, None, None, None]
+        BorderedSystem(solve, n, H, N2, sp.csr_matrix(B[:, [0, 5, 6]]),
+                       sp.csr_matrix(C[[0, 5, 6]]), bad)  # fmt: skip
+    with pytest.raises(IndexError):
+        third.column_ref(7)
+
+
 def test_refreshed_rows_enter_with_their_new_values() -> None:
     """Held rows whose values changed (refreshed) are solved for with the new values: the
     result is the solution of the system with the new rows, not the held ones."""

@@ -75,6 +75,33 @@ def test_triplets_transpose_times_is_the_sparse_product_bit_for_bit() -> None:
     assert not Triplets.empty((3, 4)).toarray().any()
 
 
+def test_triplets_rows_csr_against_scipy() -> None:
+    # the selected rows as canonical CSR (duplicates summed, zeros left out), the brute-force
+    # twin scipy's conversion; the values are those of the entries summed in their order
+    rng = np.random.default_rng(12)
+    for trial in range(60):
+        nnz = int(rng.integers(0, 400))
+        r = rng.integers(0, 20, nnz).astype(np.int32)
+        c = rng.integers(0, 50, nnz).astype(np.int32)
+        v = rng.standard_normal(nnz) * (rng.random(nnz) < 0.7)  # explicit zeros
+        if trial % 3 == 0 and nnz > 1:
+            v[1] = -v[0]  # a duplicate pair that sums to zero where it repeats
+            r[1], c[1] = r[0], c[0]
+        rows = rng.random(20) < 0.5
+        t = Triplets(r, c, v, (20, 50))
+        got = t.rows_csr(rows)
+        keep = rows[r] & (v != 0.0)
+        ref = sp.csr_matrix((v[keep], (r[keep], c[keep])), shape=(20, 50))
+        ref.sum_duplicates()
+        assert got.has_canonical_format
+        assert np.array_equal(np.diff(got.indptr), np.diff(ref.indptr))
+        assert np.array_equal(got.indices, ref.indices)
+        np.testing.assert_allclose(got.data, ref.data, rtol=1e-14, atol=1e-15)
+        assert not got[~rows].nnz
+    with pytest.raises(ValueError, match="row mask"):
+        Triplets.empty((3, 4)).rows_csr(np.ones(2, dtype=bool))
+
+
 def test_norm_is_numpy_norm_bit_for_bit() -> None:
     rng = np.random.default_rng(5)
     for n in (0, 1, 7, 513, 37440):
