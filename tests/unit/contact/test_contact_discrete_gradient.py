@@ -53,6 +53,23 @@ def test_net_force_and_torque() -> None:
     assert torque == -1.0
 
 
+def test_gathered_pair_coordinates_against_fancy_indexing() -> None:
+    # the compiled gather (all pairs or a subset, in its order) against numpy's x[nodes[pairs]]
+    rng = np.random.default_rng(3)
+    for dim in (2, 3):
+        x = rng.standard_normal((50, dim))
+        nodes = rng.integers(0, 50, (40, 8))
+        np.testing.assert_array_equal(gather_pair_coordinates(x, nodes), x[nodes].reshape(40, -1))
+        sub = rng.permutation(40)[:17]
+        got = gather_pair_coordinates(x, nodes, sub)
+        np.testing.assert_array_equal(got, x[nodes[sub]].reshape(17, -1))
+        assert gather_pair_coordinates(x, nodes, sub[:0]).shape == (0, 8 * dim)
+    with pytest.raises(IndexError, match="pair_nodes"):
+        gather_pair_coordinates(x, np.array([[0, 50]]))
+    with pytest.raises(IndexError, match="pairs"):
+        gather_pair_coordinates(x, nodes, np.array([40]))
+
+
 def test_pair_bookkeeping() -> None:
     x = np.arange(20, dtype=float).reshape(10, 2)
     nonmortar = np.array([[0, 1], [1, 2], [2, 3]])
