@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import numpy as np
 import pytest
 import scipy.sparse as sp
@@ -24,6 +26,23 @@ def _problem(seed: int, n: int = 30, rows: int = 8) -> tuple[np.ndarray, ...]:
     C = rng.standard_normal((rows, n))
     B = -1.7 * C.T + 0.01 * rng.standard_normal((n, rows))  # force columns near -C^T
     return A, B, C
+
+
+def _counted_held_solve(
+    seed: int, held: list[int]
+) -> tuple[tuple[np.ndarray, ...], np.ndarray, Callable[[np.ndarray], np.ndarray], list[int]]:
+    """A problem, its held rows, a solve with their saddle-point matrix and the list of the
+    right-hand-side counts of its calls."""
+    A, B, C = _problem(seed)
+    H = np.array(held, dtype=np.int64)
+    K_held = _kkt(A, B, C, H)
+    calls: list[int] = []
+
+    def solve(b: np.ndarray) -> np.ndarray:
+        calls.append(1 if b.ndim == 1 else b.shape[1])
+        return np.linalg.solve(K_held, b)
+
+    return (A, B, C), H, solve, calls
 
 
 @pytest.mark.parametrize(
@@ -84,15 +103,8 @@ def test_bad_sizes_are_refused() -> None:
 def test_known_columns_are_not_solved_again() -> None:
     """A border that gets the columns of an earlier one solves only for the new ones, and the
     result is the same wanted system's solution."""
-    A, B, C = _problem(11)
+    (A, B, C), H, solve, calls = _counted_held_solve(11, [1, 3, 4, 7])
     n = A.shape[0]
-    H = np.array([1, 3, 4, 7], dtype=np.int64)
-    K_held = _kkt(A, B, C, H)
-    calls: list[int] = []
-
-    def solve(b: np.ndarray) -> np.ndarray:
-        calls.append(1 if b.ndim == 1 else b.shape[1])
-        return np.linalg.solve(K_held, b)
 
     first_rows = np.array([0, 3, 4, 5, 7], dtype=np.int64)  # adds 0 and 5, drops 1
     first = BorderedSystem(solve, n, H, first_rows, sp.csr_matrix(B[:, [0, 5]]),
@@ -119,15 +131,8 @@ def test_known_columns_by_reference_chain_over_borders() -> None:
     """Known columns passed as (block, column) references of earlier borders, mixed with
     copies and new ones, over three borders: each solves for its new columns only, keeps the
     referenced blocks (no copy) and solves the wanted system."""
-    A, B, C = _problem(13)
+    (A, B, C), H, solve, calls = _counted_held_solve(13, [1, 3, 4, 7])
     n = A.shape[0]
-    H = np.array([1, 3, 4, 7], dtype=np.int64)
-    K_held = _kkt(A, B, C, H)
-    calls: list[int] = []
-
-    def solve(b: np.ndarray) -> np.ndarray:
-        calls.append(1 if b.ndim == 1 else b.shape[1])
-        return np.linalg.solve(K_held, b)
 
     rng = np.random.default_rng(4)
     first = BorderedSystem(solve, n, H, np.array([0, 3, 4, 5, 7]), sp.csr_matrix(B[:, [0, 5]]),

@@ -59,15 +59,23 @@ def test_plan_matches_a_coo_sum(seed: int) -> None:
     )
 
 
+def _random_entries(
+    rng: np.random.Generator, max_nnz: int, shape: tuple[int, int]
+) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Random COO rows, columns (32-bit, with repeats) and values."""
+    nnz = int(rng.integers(0, max_nnz))
+    r = rng.integers(0, shape[0], nnz).astype(np.int32)
+    c = rng.integers(0, shape[1], nnz).astype(np.int32)
+    return r, c, rng.standard_normal(nnz)
+
+
 def test_triplets_transpose_times_is_the_sparse_product_bit_for_bit() -> None:
     # A^T x of COO triplets (duplicates, empty rows) without the transposed matrix: the same
     # sums in the same order as scipy's product; tocoo and toarray keep the entries
     rng = np.random.default_rng(11)
     for _ in range(100):
-        nnz = int(rng.integers(0, 300))
-        r = rng.integers(0, 30, nnz).astype(np.int32)
-        c = rng.integers(0, 200, nnz).astype(np.int32)
-        t = Triplets(r, c, rng.standard_normal(nnz), (30, 200))
+        r, c, v = _random_entries(rng, 300, (30, 200))
+        t = Triplets(r, c, v, (30, 200))
         F = t.tocoo()
         lam = rng.standard_normal(30) * (rng.random(30) < 0.5)
         np.testing.assert_array_equal(t.transpose_times(lam), F.T @ lam)
@@ -80,11 +88,9 @@ def test_triplets_rows_csr_against_scipy() -> None:
     # twin scipy's conversion; the values are those of the entries summed in their order
     rng = np.random.default_rng(12)
     for trial in range(60):
-        nnz = int(rng.integers(0, 400))
-        r = rng.integers(0, 20, nnz).astype(np.int32)
-        c = rng.integers(0, 50, nnz).astype(np.int32)
-        v = rng.standard_normal(nnz) * (rng.random(nnz) < 0.7)  # explicit zeros
-        if trial % 3 == 0 and nnz > 1:
+        r, c, v = _random_entries(rng, 400, (20, 50))
+        v *= rng.random(v.size) < 0.7  # explicit zeros
+        if trial % 3 == 0 and v.size > 1:
             v[1] = -v[0]  # a duplicate pair that sums to zero where it repeats
             r[1], c[1] = r[0], c[0]
         rows = rng.random(20) < 0.5
