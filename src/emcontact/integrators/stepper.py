@@ -104,11 +104,11 @@ active set there anyway (once per solve, as the early check). A wrong set can ke
 from converging at all: on the coarse ``tori`` (26 x 10 cells) at t = 2.5825 the single active
 row belongs to a node whose body is leaving the contact; with its gap held at zero, full
 Newton cycles between two iterates (weighted gap +36.7 and -20.2, multiplier -147 and -297,
-the mortar integral not smooth across them), and without the check the step fails down to
-dt/16. The multiplier is tensile at every iterate, so the check drops the row and the step
-converges. A step whose early or late checks lead back to a set it has tried already solves
-each further set to convergence before changing it (no early stops), so that the checks cannot
-cycle."""
+the mortar integral not smooth across them), and without the check the step is halved four
+times (with the vertex-average fan of earlier versions it failed even at dt/16). The
+multiplier is tensile at every iterate, so the check drops the row and the step converges.
+A step whose early or late checks lead back to a set it has tried already solves each further
+set to convergence before changing it (no early stops), so that the checks cannot cycle."""
 
 
 _CsrPlan = tuple[int, IntArray, IntArray, IntArray, IntArray, NDArray[np.int32], NDArray[np.int32]]
