@@ -72,7 +72,11 @@ def nts_pair_nodes(
 
 @numba.njit(cache=True)
 def _gather(x, nodes, pairs):  # type: ignore[no-untyped-def]
-    """out[p] = x[nodes[pairs[p]]].ravel() (all pairs in order where ``pairs`` is empty)."""
+    """out[p] = x[nodes[pairs[p]]].ravel() (all pairs in order where ``pairs`` is empty).
+
+    Returns ``(out, bad)``: bad is 1 for a node id outside ``x``, 2 for a pair id outside
+    ``nodes`` (the gather stops there), else 0.
+    """
     every = pairs.shape[0] == 0
     n_p = nodes.shape[0] if every else pairs.shape[0]
     k = nodes.shape[1]
@@ -80,11 +84,15 @@ def _gather(x, nodes, pairs):  # type: ignore[no-untyped-def]
     out = np.empty((n_p, k * dim))
     for i in range(n_p):
         p = i if every else pairs[i]
+        if p < 0 or p >= nodes.shape[0]:
+            return out, 2
         for a in range(k):
             n = nodes[p, a]
+            if n < 0 or n >= x.shape[0]:
+                return out, 1
             for d in range(dim):
                 out[i, a * dim + d] = x[n, d]
-    return out
+    return out, 0
 
 
 def gather_pair_coordinates(
@@ -111,12 +119,13 @@ def gather_pair_coordinates(
         which = np.ascontiguousarray(pairs, dtype=np.int64)
         if which.size == 0:
             return np.empty((0, xx.shape[1] * nodes.shape[1]))
-    if nodes.size and (nodes.min() < 0 or nodes.max() >= xx.shape[0]):
+    out, bad = _gather(xx, nodes, which)  # the indices checked as they are read
+    if bad == 1:
         raise IndexError("pair_nodes outside the node range")
-    if which.size and (which.min() < 0 or which.max() >= nodes.shape[0]):
+    if bad == 2:
         raise IndexError("pairs outside the pair range")
-    out: FloatArray = _gather(xx, nodes, which)
-    return out
+    result: FloatArray = out
+    return result
 
 
 def nodal_weighted_gaps_2d(

@@ -69,9 +69,9 @@ class BorderedSystem:
         known: Columns of :math:`K_H^{-1} U` solved for before with the same held factors,
             by column of ``U`` (added rows in increasing id, then dropped rows in increasing
             id); None where unknown. Only the unknown columns are solved for. An entry is an
-            array of shape ``(n + h,)`` (copied) or ``(block, c)``, column ``c`` of a block of
-            shape ``(n + h, b)`` such as :meth:`column_ref` returns (kept by reference, not
-            copied). *Length:* ``k``.
+            array of shape ``(n + h,)`` or ``(block, c)``, column ``c`` of a block of shape
+            ``(n + h, b)`` such as :meth:`column_ref` returns; both are kept by reference, not
+            copied. *Length:* ``k``.
         refresh: Row ids of ``H`` that are also in ``N`` but enter with the given (new) values:
             they count as dropped and added, and their columns and rows are part of
             ``added_columns`` and ``added_rows``. None: every held row that is wanted keeps its
@@ -147,12 +147,11 @@ class BorderedSystem:
                     f"dropped columns of shape {dropped_columns.shape}, expected "
                     f"{(n + h, dropped_pos.size)}"
                 )
-            k = e  # the columns solved for, copied or referenced here: the added rows' only
+            k = e  # the columns solved for or referenced here: the added rows' only
         if known is not None and len(known) != k:
             raise ValueError(f"{len(known)} known columns for a border of {k}")
         entries = list(known) if known is not None else [None] * k
         todo = np.array([j for j in range(k) if entries[j] is None], dtype=np.int64)
-        copied = [j for j in range(k) if isinstance(entries[j], np.ndarray)]
         # column-major: each column of U and W is contiguous (copied in and out whole)
         U = np.zeros((n + h, todo.size), order="F")
         new_added = todo[todo < e]
@@ -164,31 +163,29 @@ class BorderedSystem:
         W_new = np.asarray(solve(U), dtype=np.float64) if todo.size else np.zeros((n + h, 0))
         if W_new.shape != (n + h, todo.size):
             raise ValueError(f"solve returned shape {W_new.shape}, expected {(n + h, todo.size)}")
-        # K_H^{-1} U by blocks (B, positions in the border, columns of B or None for all)
+        # K_H^{-1} U by blocks (B, positions in the border, columns of B or None for all): the
+        # solved columns as they come, then the known ones by reference (an array as a block
+        # of one column), then the dropped rows' block
         blocks: list[tuple[FloatArray, IntArray, IntArray | None]] = []
-        if copied:
-            W = np.empty((n + h, todo.size + len(copied)), order="F")
-            W[:, : todo.size] = W_new
-            for t, j in enumerate(copied):
-                col = np.asarray(entries[j], dtype=np.float64)
-                if col.shape != (n + h,):
-                    raise ValueError(f"known column {j} of shape {col.shape}, expected ({n + h},)")
-                W[:, todo.size + t] = col
-            blocks.append((W, np.concatenate([todo, np.asarray(copied, dtype=np.int64)]), None))
-        elif todo.size:
-            blocks.append((W_new, todo, None))  # the solved columns as they come
+        if todo.size:
+            blocks.append((W_new, todo, None))
         referenced: dict[int, tuple[FloatArray, list[int], list[int]]] = {}
         for j in range(k):
             ref = entries[j]
-            if isinstance(ref, tuple):
-                block, c = ref
-                if block.shape[0] != n + h or not 0 <= c < block.shape[1]:
-                    raise ValueError(f"known column {j}: no column {c} in a block {block.shape}")
-                group = referenced.setdefault(id(block), (block, [], []))
-                group[1].append(j)
-                group[2].append(int(c))
-            elif ref is not None and not isinstance(ref, np.ndarray):
+            if ref is None:
+                continue
+            if isinstance(ref, np.ndarray):
+                if ref.shape != (n + h,):
+                    raise ValueError(f"known column {j} of shape {ref.shape}, expected ({n + h},)")
+                ref = (np.asarray(ref, dtype=np.float64).reshape(-1, 1), 0)
+            elif not isinstance(ref, tuple):
                 raise ValueError(f"known column {j} is neither an array nor a (block, column)")
+            block, c = ref
+            if block.shape[0] != n + h or not 0 <= c < block.shape[1]:
+                raise ValueError(f"known column {j}: no column {c} in a block {block.shape}")
+            group = referenced.setdefault(id(block), (block, [], []))
+            group[1].append(j)
+            group[2].append(int(c))
         for ref_block, ref_pos, ref_cols in referenced.values():
             pos_a = np.asarray(ref_pos, dtype=np.int64)
             blocks.append((ref_block, pos_a, np.asarray(ref_cols, dtype=np.int64)))
