@@ -193,24 +193,81 @@ def _merge_rows(size, k_indptr, k_indices, x_rows, x_cols):  # type: ignore[no-u
     return indptr, indices[:p].copy(), k_slot, x_slot
 
 
-def unique_keys(keys: IntArray) -> tuple[IntArray, IntArray]:
-    """Sorted distinct keys and the index of each key among them.
+@njit(cache=True)
+def _unique_by_row(rows, cols, n_rows, n_cols):  # type: ignore[no-untyped-def]
+    m = rows.shape[0]
+    start = np.zeros(n_rows + 1, dtype=np.int64)
+    for i in range(m):
+        start[rows[i] + 1] += 1
+    for r in range(n_rows):
+        start[r + 1] += start[r]
+    fill = start[:-1].copy()
+    order = np.empty(m, dtype=np.int64)  # the positions bucketed by row, in their order
+    for i in range(m):
+        r = rows[i]
+        order[fill[r]] = i
+        fill[r] += 1
+    seen = np.full(n_cols, -1, dtype=np.int64)  # column -> its distinct index (this row's if >= u0)
+    u_rows = np.empty(m, dtype=np.int64)
+    u_cols = np.empty(m, dtype=np.int64)
+    inverse = np.empty(m, dtype=np.int64)
+    u = 0
+    for r in range(n_rows):
+        u0 = u
+        for t in range(start[r], start[r + 1]):
+            i = order[t]
+            c = cols[i]
+            if seen[c] < u0:  # not yet in this row
+                seen[c] = u
+                u_cols[u] = c
+                u += 1
+            inverse[i] = seen[c]
+        k = u - u0
+        if k > 1:  # sort the row's distinct columns and renumber its positions
+            o = np.argsort(u_cols[u0:u])
+            rank = np.empty(k, dtype=np.int64)
+            for a in range(k):
+                rank[o[a]] = a
+            sorted_cols = u_cols[u0:u][o]
+            u_cols[u0:u] = sorted_cols
+            for t in range(start[r], start[r + 1]):
+                i = order[t]
+                inverse[i] = u0 + rank[inverse[i] - u0]
+        u_rows[u0:u] = r
+    return u_rows[:u].copy(), u_cols[:u].copy(), inverse
 
-    The same as ``np.unique(keys, return_inverse=True)`` (flattened inverse), from one stable
-    argsort: about three times faster on the million keys of a contact Newton matrix.
-    *Shapes:* keys ``(n,)``; returns ``(n_unique,)`` and ``(n,)``.
+
+def unique_positions(
+    rows: IntArray, cols: IntArray, n_rows: int, n_cols: int
+) -> tuple[IntArray, IntArray, IntArray]:
+    """Distinct matrix positions sorted by (row, column), and the index of each among them.
+
+    The same as ``np.unique(rows * n_cols + cols, return_inverse=True)`` split into rows and
+    columns, in O(n) plus a sort of each row's distinct columns: the positions are bucketed by
+    row and repeats found with a column marker. About ten times faster than a sort of the
+    million keys of a contact Newton matrix.
+
+    Args:
+        rows: Row of each position, ``0 <= rows < n_rows``. *Shape:* ``(n,)``.
+        cols: Column of each position, ``0 <= cols < n_cols``. *Shape:* ``(n,)``.
+        n_rows: Number of rows.
+        n_cols: Number of columns.
+
+    Returns:
+        ``(u_rows, u_cols, inverse)``: the distinct positions (*shapes* ``(n_unique,)``) and
+        the index of each input position among them (*shape* ``(n,)``).
+
+    Raises:
+        ValueError: Positions outside the matrix, or arrays of different shapes.
     """
-    k = np.asarray(keys).ravel()
-    if k.size == 0:
-        return k.copy(), np.zeros(0, dtype=np.intp)
-    order = np.argsort(k, kind="stable")
-    ks = k[order]
-    first = np.empty(k.size, dtype=bool)
-    first[0] = True
-    np.not_equal(ks[1:], ks[:-1], out=first[1:])
-    inverse = np.empty(k.size, dtype=np.intp)
-    inverse[order] = np.cumsum(first) - 1
-    return ks[first], inverse
+    r = np.ascontiguousarray(np.asarray(rows).ravel(), dtype=np.int64)
+    c = np.ascontiguousarray(np.asarray(cols).ravel(), dtype=np.int64)
+    if r.shape != c.shape:
+        raise ValueError(f"rows {r.shape} and cols {c.shape} differ in shape")
+    if r.size and (r.min() < 0 or r.max() >= n_rows or c.min() < 0 or c.max() >= n_cols):
+        raise ValueError(f"positions outside a {n_rows} x {n_cols} matrix")
+    u_rows, u_cols, inverse = _unique_by_row(r, c, int(n_rows), int(n_cols))
+    return u_rows, u_cols, inverse
 
 
 def merge_pattern(
@@ -286,5 +343,5 @@ __all__ = [
     "merged_values",
     "node_block_offsets",
     "pattern_positions",
-    "unique_keys",
+    "unique_positions",
 ]

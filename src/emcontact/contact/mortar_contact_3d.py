@@ -55,6 +55,10 @@ persistent contact keeps most pairs from one step to the next. Measured on 8 ste
 time (ten times slower): 5.3 s for them with 10 steps, 1.1 s with 30, the same 113 Newton
 iterations."""
 
+_CONTRACT_CHUNK = 128
+"""Pairs per chunk of the multiplier contraction of the kept second derivatives (2.4 MB of them
+per chunk, which stay in cache)."""
+
 
 def face_areas(x: FloatArray, faces: IntArray) -> FloatArray:
     """Areas of bilinear quad faces, half the norm of the diagonal cross product.
@@ -243,17 +247,55 @@ class MortarContact3D(WeightedGapRows):
         sub = self._subset(rows)
         g = self._remembered_force_rows(q_n, q_1, mode, sub)
         if g is None:
-            ends = None
-            if mode is ForceMode.DISCRETE_GRADIENT:  # those at q_n are kept for all pairs
-                g_n, g_1 = self._evaluated(q_n)[0], self._evaluated_pairs(q_1, sub)[0]
-                ends = (g_n, g_1) if sub is None else (g_n[sub], g_1)
-            g = force_rows(
-                mode, self._local_of(q_n, sub), self._local_of(q_1, sub),
-                lambda x: self._pair_values(x, sub), lambda x: self._pair_gradients(x, sub), 3,
-                ends,
-            )  # fmt: skip
+            g = self._extended_force_rows(q_n, q_1, mode, sub)
+        if g is None:
+            g = self._pair_force_rows(q_n, q_1, mode, sub)
             self._force_memo = _ForceMemo(q_n.copy(), q_1.copy(), mode, sub, g)
         return self._triplets(g, sub)
+
+    def _pair_force_rows(
+        self, q_n: FloatArray, q_1: FloatArray, mode: ForceMode, sub: IntArray | None
+    ) -> FloatArray:
+        """The per-pair force rows of the pairs ``sub`` (None: all), evaluated.
+
+        *Shape:* ``(len(sub), 4, 24)``.
+        """
+        ends = None
+        if mode is ForceMode.DISCRETE_GRADIENT:  # those at q_n are kept for all pairs
+            g_n, g_1 = self._evaluated(q_n)[0], self._evaluated_pairs(q_1, sub)[0]
+            ends = (g_n, g_1) if sub is None else (g_n[sub], g_1)
+        return force_rows(
+            mode, self._local_of(q_n, sub), self._local_of(q_1, sub),
+            lambda x: self._pair_values(x, sub), lambda x: self._pair_gradients(x, sub), 3,
+            ends,
+        )  # fmt: skip
+
+    def _extended_force_rows(
+        self, q_n: FloatArray, q_1: FloatArray, mode: ForceMode, sub: IntArray | None
+    ) -> FloatArray | None:
+        """The force rows of the pairs ``sub`` from the kept ones and the missing pairs' own.
+
+        Where the last evaluation was at the same configurations and mode for some of the pairs
+        (a solve of the active-set loop starts at the iterate where the last one stopped, with
+        rows added), only the other pairs are evaluated, and the kept rows are extended by
+        them. Each pair is evaluated on its own, so the result equals a new evaluation of
+        ``sub`` bit for bit. None where nothing is kept for these configurations.
+        *Shape:* ``(len(sub), 4, 24)``.
+        """
+        memo = self._force_memo
+        if memo is None or memo.mode is not mode or memo.pairs is None or sub is None:
+            return None
+        if not (np.array_equal(memo.q_1, q_1) and np.array_equal(memo.q_n, q_n)):
+            return None
+        missing = np.setdiff1d(sub, memo.pairs, assume_unique=True)
+        if missing.size == sub.size:
+            return None
+        pairs = np.concatenate([memo.pairs, missing])
+        order = np.argsort(pairs, kind="stable")
+        rows = np.concatenate([memo.rows, self._pair_force_rows(q_n, q_1, mode, missing)])
+        pairs, rows = pairs[order], rows[order]
+        self._force_memo = _ForceMemo(memo.q_n, memo.q_1, mode, pairs, rows)
+        return rows[np.searchsorted(pairs, sub)]
 
     def _remembered_force_rows(
         self, q_n: FloatArray, q_1: FloatArray, mode: ForceMode, sub: IntArray | None
@@ -322,10 +364,17 @@ class MortarContact3D(WeightedGapRows):
             for k, p in enumerate(new):
                 self._hessians[int(keys[p])] = h[k]
                 self._hessian_step[int(keys[p])] = self._step_count
-        factor = 1.0 if mode is ForceMode.ENDPOINT else 0.5
-        hs = np.stack([self._hessians[int(keys[p])] for p in loaded])
-        k = factor * np.einsum("pa,paij->pij", lp[loaded], hs)
-        return self._tangent_triplets(k, loaded, rows)
+        # sum_A lam_A H_A per pair, chunk by chunk: the stacked second derivatives of all
+        # loaded pairs (4 x 24 x 24 each) would be copied through memory once more
+        blocks = np.empty((loaded.size, 24, 24))
+        lp_l = lp[loaded]
+        for lo in range(0, loaded.size, _CONTRACT_CHUNK):
+            chunk = loaded[lo : lo + _CONTRACT_CHUNK]
+            hs = np.stack([self._hessians[int(keys[p])] for p in chunk])
+            blocks[lo : lo + chunk.size] = np.einsum("pa,paij->pij", lp_l[lo : lo + chunk.size], hs)
+        if mode is not ForceMode.ENDPOINT:
+            blocks *= 0.5  # (exact: the same values as the factor inside the sum)
+        return self._tangent_triplets(blocks, loaded, rows)
 
     # -- UnilateralConstraint ---------------------------------------------------------------
     def _evaluated(self, q: FloatArray) -> tuple[FloatArray, FloatArray]:

@@ -31,7 +31,7 @@ from emcontact.assembly.sparsity import (
     merge_pattern,
     merged_values,
     pattern_positions,
-    unique_keys,
+    unique_positions,
 )
 from emcontact.assembly.system import InternalForceAssembler, MatrixCombination
 from emcontact.assembly.triplets import Triplets
@@ -121,17 +121,14 @@ def _csr_plan(
 ) -> _CsrPlan:
     """Where the stiffness entries and the extra triplets land in the CSR storage of their sum.
 
-    The stiffness entries are the stored positions of K (canonical CSR): only the extra keys
-    (the constraint rows and contact tangents, far fewer) are sorted, and merged into K's rows
-    in one pass (:func:`emcontact.assembly.sparsity.merge_pattern`).
+    The stiffness entries are the stored positions of K (canonical CSR): only the extra
+    positions (the constraint rows and contact tangents, far fewer) are made distinct, row by
+    row (:func:`~emcontact.assembly.sparsity.unique_positions`), and merged into K's rows in
+    one pass (:func:`~emcontact.assembly.sparsity.merge_pattern`).
     """
-    x_keys = rows.astype(np.int64) * size + cols
-    x_unique, x_inverse = unique_keys(x_keys)
-    u_rows = x_unique // size
-    indptr, indices, k_slot, u_slot = merge_pattern(
-        size, k_indptr, k_cols, u_rows, x_unique - u_rows * size
-    )
-    x_slot = u_slot[x_inverse.reshape(-1)]
+    u_rows, u_cols, x_inverse = unique_positions(rows, cols, size, size)
+    indptr, indices, k_slot, u_slot = merge_pattern(size, k_indptr, k_cols, u_rows, u_cols)
+    x_slot = u_slot[x_inverse]
     return (size, rows.copy(), cols.copy(), k_slot, x_slot, indices, indptr)
 
 

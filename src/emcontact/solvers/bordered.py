@@ -36,7 +36,7 @@ held values of ``A``, ``B_H`` and ``C_H`` (the Newton matrix of an earlier itera
 
 from __future__ import annotations
 
-import math
+import weakref
 from collections.abc import Callable, Sequence
 
 import numpy as np
@@ -52,6 +52,29 @@ SCHUR_SINGULAR_BELOW = 1e-10
 a cosine and at most 1) is below this: the added rows are then (nearly) dependent on the held
 ones, and the caller factorises afresh. A plain condition number would not see this: the
 complement of one dependent row is a 1 x 1 matrix of rounding size."""
+
+
+_NORMS: dict[int, tuple[weakref.ref[FloatArray], FloatArray]] = {}
+"""Column norms of the blocks of solved columns, by block (the blocks are kept by reference
+from border to border, and their norms enter every Schur complement's scaling)."""
+
+
+def _column_norms(block: FloatArray) -> FloatArray:
+    """Euclidean norms of the columns of ``block``, computed once per block while it lives.
+
+    *Shapes:* block ``(n + h, c)``; returns ``(c,)``.
+    """
+    key = id(block)
+    kept = _NORMS.get(key)
+    if kept is not None and kept[0]() is block:
+        return kept[1]
+    norms: FloatArray = np.sqrt(np.einsum("ij,ij->j", block, block))
+
+    def forget(_: object, k: int = key) -> None:
+        _NORMS.pop(k, None)
+
+    _NORMS[key] = (weakref.ref(block, forget), norms)
+    return norms
 
 
 class BorderedSystem:
@@ -198,10 +221,8 @@ class BorderedSystem:
         w_norm = np.empty(self._k)
         for block, pos, cols in blocks:
             S[:, pos] = self._apply_V(block, cols)
-            if cols is None:
-                w_norm[pos] = np.sqrt(np.einsum("ij,ij->j", block, block))
-            else:
-                w_norm[pos] = [math.sqrt(float(np.dot(block[:, c], block[:, c]))) for c in cols]
+            norms = _column_norms(block)
+            w_norm[pos] = norms if cols is None else norms[cols]
         if not np.all(np.isfinite(S)):
             raise SolverError("the bordered system's Schur complement is not finite")
         if S.shape[1]:

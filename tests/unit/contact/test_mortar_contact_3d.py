@@ -117,9 +117,39 @@ def test_force_rows_of_a_subset_come_from_the_last_evaluation(
     assert np.array_equal(kept.data, fresh.data)  # bit for bit
     q2 = q1 + 1e-9
     block.force_rows(qn, q2, mode, rows=narrow)  # another configuration: new
-    block.force_rows(qn, q2, mode, rows=wide)  # more pairs than the last evaluation: new
+    block.force_rows(qn, q2, mode, rows=wide)  # (the same pairs here: kept)
     block.force_rows(qn, q2, ForceMode.MIDPOINT, rows=narrow)  # another mode: new
-    assert len(calls) == n_calls + 3
+    assert len(calls) == n_calls + 3  # with the fresh block's
+
+
+def test_force_rows_of_more_rows_evaluate_only_the_missing_pairs(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """Force rows asked for at the same configurations for more rows than the last evaluation
+    (a solve of the active-set loop with rows added) evaluate the pairs not yet evaluated
+    alone, and equal a fresh evaluation bit for bit; so do the rows asked for after that."""
+    calls = _count_pairs_of(monkeypatch, "mortar_weighted_gap_gradient_3d")
+    block, qn, q1 = _stepped_boxes(6)
+    narrow = np.zeros(block.n_rows, dtype=bool)
+    narrow[0] = True
+    wide = narrow.copy()
+    wide[5] = True
+    mode = ForceMode.DISCRETE_GRADIENT
+    pairs_narrow, pairs_wide = block._subset(narrow), block._subset(wide)
+    assert pairs_narrow is not None and pairs_wide is not None
+    assert 0 < pairs_narrow.size < pairs_wide.size
+    block.force_rows(qn, q1, mode, rows=narrow)
+    n_calls = len(calls)
+    extended = block.force_rows(qn, q1.copy(), mode, rows=wide)
+    assert calls[n_calls:] == [pairs_wide.size - pairs_narrow.size]  # the missing pairs only
+    again = block.force_rows(qn, q1, mode, rows=narrow)  # from the extended rows: no call
+    assert len(calls) == n_calls + 1
+    fresh_block, _ = _two_boxes()
+    fresh_block.begin_step(qn, q1)
+    for got, rows in ((extended, wide), (again, narrow)):
+        fresh = fresh_block.force_rows(qn, q1, mode, rows=rows)
+        assert np.array_equal(got.row, fresh.row) and np.array_equal(got.col, fresh.col)
+        assert np.array_equal(got.data, fresh.data)  # bit for bit
 
 
 def test_values_and_tolerances_of_rows_segment_only_their_pairs(

@@ -239,3 +239,25 @@ def test_dropped_columns_as_one_block() -> None:
     with pytest.raises(ValueError, match="dropped columns"):
         BorderedSystem(solve, n, H, N, sp.csr_matrix(B_new[:, N]), sp.csr_matrix(C_new[N]),
                        refresh=np.array([3, 4, 7]), dropped_columns=drops[:, :2])  # fmt: skip
+
+
+def test_column_norms_kept_per_block_while_it_lives() -> None:
+    """The column norms of a block of solved columns are computed once and kept while the block
+    lives; another block, even one at a reused address, gets its own."""
+    import gc
+
+    from emcontact.solvers import bordered
+
+    rng = np.random.default_rng(8)
+    block = rng.standard_normal((50, 4))
+    norms = bordered._column_norms(block)
+    np.testing.assert_allclose(norms, np.linalg.norm(block, axis=0), rtol=1e-15)
+    assert bordered._column_norms(block) is norms  # kept
+    key = id(block)
+    del block
+    gc.collect()
+    assert key not in bordered._NORMS  # forgotten with its block
+    other = 2.0 * rng.standard_normal((50, 4))
+    np.testing.assert_allclose(
+        bordered._column_norms(other), np.linalg.norm(other, axis=0), rtol=1e-15
+    )
