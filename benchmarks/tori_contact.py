@@ -50,7 +50,11 @@ CALLS: dict[str, int] = defaultdict(int)
 _ACTIVE: list[str] = []
 ANALYSES: list[float] = []
 STEPS: list[tuple[float, bool]] = []  # wall time of each step, whether it ends in contact
-ROW_FACTORS: list[float] = []  # wall time of each factorisation with contact rows
+# the Newton solver's factorisations: (wall time, with contact rows, Cholesky), those of the
+# step under way in _PENDING until it ends, then in FACTORS if it ended in contact
+FACTORS: list[tuple[float, bool, bool]] = []
+_PENDING: list[tuple[float, bool, bool]] = []
+NEWTON_SOLVER: list[Any] = []
 N_DOFS = [0]
 
 
@@ -103,26 +107,33 @@ def instrument() -> None:
 
     @functools.wraps(step)
     def timed_step(self: Any, state: Any, dt: float) -> Any:
+        if not NEWTON_SOLVER:
+            NEWTON_SOLVER.append(self.solver)
+        _PENDING.clear()
         t0 = time.perf_counter()
         out = step(self, state, dt)
-        STEPS.append((time.perf_counter() - t0, out[1].active_contacts > 0))
+        in_contact = out[1].active_contacts > 0
+        STEPS.append((time.perf_counter() - t0, in_contact))
+        if in_contact:
+            FACTORS.extend(_PENDING)
         return out
 
     Stepper.step = timed_step  # type: ignore[method-assign]
     for cls in (linear.PardisoSolver, linear.SuperLUSolver):
-        _time_factorisations_with_rows(cls)
+        _time_newton_factorisations(cls)
 
 
-def _time_factorisations_with_rows(cls: Any) -> None:
-    """Record the wall time of each factorisation of a matrix with contact rows."""
+def _time_newton_factorisations(cls: Any) -> None:
+    """Record the wall time and the kind of each factorisation of the Newton solver."""
     factor = cls.factor
 
     @functools.wraps(factor)
     def sized(self: Any, A: Any, **kwargs: Any) -> None:
         t0 = time.perf_counter()
         factor(self, A, **kwargs)
-        if A.shape[0] > N_DOFS[0]:  # a Newton matrix with contact rows
-            ROW_FACTORS.append(time.perf_counter() - t0)
+        if NEWTON_SOLVER and self is NEWTON_SOLVER[0]:
+            rows = A.shape[0] > N_DOFS[0]  # a Newton matrix with contact rows
+            _PENDING.append((time.perf_counter() - t0, rows, bool(getattr(self, "cholesky", 0))))
 
     cls.factor = sized
 
@@ -182,12 +193,21 @@ def main() -> None:
     )
     t_contact = sum(t for t, c in STEPS if c)
     per_it = t_contact / max(its, 1)
-    per_factor = float(np.mean(ROW_FACTORS)) if ROW_FACTORS else float("nan")
+    per_factor = float(np.mean([f[0] for f in FACTORS])) if FACTORS else float("nan")
+    kinds = {
+        "with contact rows (LU)": [f[0] for f in FACTORS if f[1]],
+        "without rows, Cholesky": [f[0] for f in FACTORS if not f[1] and f[2]],
+        "without rows, LU": [f[0] for f in FACTORS if not f[1] and not f[2]],
+    }
+    listed = ", ".join(
+        f"{len(v)} {k} {1e3 * float(np.mean(v)):.0f} ms" for k, v in kinds.items() if v
+    )
     print(
         f"contact steps: {t_contact:.1f} s, {1e3 * t_contact / max(int(contact.sum()), 1):.0f} ms "
-        f"per step; {len(ROW_FACTORS)} factorisations with contact rows (analysis included), "
-        f"{1e3 * per_factor:.0f} ms each; one Newton iteration {1e3 * per_it:.0f} ms = "
-        f"{per_it / per_factor:.2f} x one factorisation (target <= 1.3)"
+        f"per step; {len(FACTORS)} factorisations of the Newton solver (analysis included: "
+        f"{listed or 'none'}), {1e3 * per_factor:.0f} ms each on average; one Newton "
+        f"iteration {1e3 * per_it:.0f} ms = {per_it / per_factor:.2f} x one factorisation "
+        f"(target <= 1.3)"
     )
 
 

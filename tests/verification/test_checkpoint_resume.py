@@ -23,6 +23,7 @@ import tomli_w
 
 from emcontact.api import resume, simulate
 from emcontact.cli.main import main
+from emcontact.integrators import stepper as stepper_module
 from emcontact.io.checkpoint import read_checkpoint
 from emcontact.scenario.load import load_scenario
 from emcontact.simulation import Progress
@@ -410,10 +411,15 @@ def test_resume_reuses_the_same_factorisation_bit_for_bit(tmp_path: Path) -> Non
     assert (a2 / "history.csv").read_bytes() == (b2 / "history.csv").read_bytes()
 
 
-def test_tori_resumed_in_contact_repeat_the_run_bit_for_bit(tmp_path: Path) -> None:
-    """3D mortar contact (coarse tori): the checkpoint carries the held factorisation with its
-    contact rows and multiplier scale, and the kept second derivatives of the pairs; a run
-    resumed in the contact phase repeats the uninterrupted one bit for bit."""
+@pytest.mark.parametrize("rows_in_factor", [False, True])
+def test_tori_resumed_in_contact_repeat_the_run_bit_for_bit(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch, rows_in_factor: bool
+) -> None:
+    """3D mortar contact (coarse tori): the checkpoint carries the held factorisation (the
+    symmetric matrix without the contact rows, which come through the borders, or the matrix
+    with its contact rows) with its multiplier scale, and the kept second derivatives of the
+    pairs; a run resumed in the contact phase repeats the uninterrupted one bit for bit."""
+    monkeypatch.setattr(stepper_module, "FACTOR_CONTACT_ROWS", rows_in_factor)
     overrides = [
         "body[0].mesh.cells_major=26", "body[0].mesh.cells_minor=10",
         "body[1].mesh.cells_major=26", "body[1].mesh.cells_minor=10",
@@ -434,7 +440,10 @@ def test_tori_resumed_in_contact_repeat_the_run_bit_for_bit(tmp_path: Path) -> N
     assert ck.state.step == 120
     assert ck.state.contact_active is not None and ck.state.contact_active.any()
     assert ck.reuse_factorisation is not None and len(ck.reuse_factorisation) == 3
-    assert ck.reuse_rows is not None and ck.reuse_rows.any()  # a matrix with contact rows
+    assert ck.reuse_rows is not None and ck.solver_analysis is not None
+    n_rows = int(ck.reuse_rows.sum())
+    assert (n_rows > 0) == rows_in_factor  # a matrix with its contact rows, or without
+    assert ck.solver_analysis.shape[0] == ck.state.q.size + n_rows
     assert ck.contact_memory[0]["hessian_keys"].size > 0
     res_b = resume(b)
     assert res_b.completed, res_b.message

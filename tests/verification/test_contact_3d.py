@@ -248,17 +248,24 @@ def test_single_precision_factors_give_the_double_precision_steps(
     assert min_gap >= -1e-8 * 24.0
 
 
+@pytest.mark.parametrize("rows_in_factor", [False, True])
 def test_contact_steps_on_a_held_factorisation_match_fresh_factorisations(
-    monkeypatch: pytest.MonkeyPatch,
+    monkeypatch: pytest.MonkeyPatch, rows_in_factor: bool
 ) -> None:
     """Contact steps that solve with the factorisation of an earlier iterate or step (through a
     bordered system where their active rows differ from its rows) converge to the steps that
-    factorise in every iteration, to the Newton tolerance, with fewer factorisations."""
-    counts: list[int] = []
+    factorise in every iteration, to the Newton tolerance, with fewer factorisations: with the
+    contact rows left to the borders (the default, the factored matrices symmetric and without
+    rows) and with the rows factorised (held rows of earlier steps refreshed)."""
+    monkeypatch.setattr(stepper_module, "FACTOR_CONTACT_ROWS", rows_in_factor)
+    counts: list[list[int]] = []  # per run: factorisations, those with contact rows, symmetric
     factor = linear._DirectSolverBase.factor
 
     def counted(self: Any, A: Any, **kwargs: Any) -> None:
-        counts[-1] += A.shape[0] > self_size[0]  # matrices with contact rows
+        if A.shape[0] >= self_size[0]:  # (not the mass system's)
+            counts[-1][0] += 1
+            counts[-1][1] += A.shape[0] > self_size[0]
+            counts[-1][2] += linear.is_symmetric(A.tocsr())
         factor(self, A, **kwargs)
 
     monkeypatch.setattr(linear._DirectSolverBase, "factor", counted)
@@ -277,7 +284,7 @@ def test_contact_steps_on_a_held_factorisation_match_fresh_factorisations(
     monkeypatch.setattr(stepper_module, "BorderedSystem", CountedBorder)
     runs = {}
     for reuse in (True, False):
-        counts.append(0)
+        counts.append([0, 0, 0])
         overrides = [*COARSE_TORI_26, f"solver.reuse_factorisation={str(reuse).lower()}"]
         problem = build(load_scenario("tori", overrides=overrides))
         self_size = [problem.model.n_dofs]
@@ -291,17 +298,25 @@ def test_contact_steps_on_a_held_factorisation_match_fresh_factorisations(
     dq = float(np.abs(q_h - q_f).max() / np.abs(q_f).max())
     dE, dL, dJ = _errors(held.history)
     print(
-        f"\nheld vs fresh factorisations: {counts[0]} vs {counts[1]} factorisations with contact "
-        f"rows, {len(borders)} bordered systems (border sizes {sorted(set(borders))}, "
-        f"{sum(solved)} of their {sum(borders)} columns solved for, the others kept; "
+        f"\nheld vs fresh factorisations (contact rows {'in' if rows_in_factor else 'apart'}): "
+        f"{counts[0][0]} vs {counts[1][0]} factorisations ({counts[0][1]} vs {counts[1][1]} "
+        f"with contact rows, {counts[0][2]} vs {counts[1][2]} symmetric), {len(borders)} "
+        f"bordered systems (border sizes {sorted(set(borders))}, {sum(solved)} of their "
+        f"{sum(borders)} columns solved for, the others kept; "
         f"{sum(r > 0 for r in refreshed)} of them refreshed held rows), "
         f"positions differ by {dq:.1e} relative (tol 1e-8); held: energy {dE:.1e} "
         f"(tol 1e-8), L {dL:.1e}, J {dJ:.1e} (tol 1e-10)"
     )
-    assert counts[0] < 0.5 * counts[1]
+    assert counts[0][0] < 0.5 * counts[1][0]
+    assert counts[1][2] == 0  # Newton in every iteration: the matrices as they are
     assert borders  # some solves had other rows than the held matrix
     assert sum(solved) < sum(borders)  # later borders kept columns of earlier ones
-    assert any(refreshed)  # held rows of an earlier step were refreshed
+    if rows_in_factor:
+        assert any(refreshed)  # held rows of an earlier step were refreshed
+        assert counts[0][1] > 0
+    else:  # every held matrix without rows and symmetric, the rows all through the borders
+        assert counts[0][1] == 0 and not any(refreshed)
+        assert counts[0][2] > 0
     assert dq <= 1e-8
     assert dE <= 1e-8 and dL <= 1e-10 and dJ <= 1e-10
 

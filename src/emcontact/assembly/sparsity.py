@@ -301,6 +301,40 @@ def merge_pattern(
 
 
 @njit(cache=True)
+def _mirror_slots(indptr, indices):  # type: ignore[no-untyped-def]
+    n = indptr.shape[0] - 1
+    out = np.empty(indices.shape[0], dtype=np.int64)
+    for i in range(n):
+        for p in range(indptr[i], indptr[i + 1]):
+            j = indices[p]
+            lo, hi = indptr[j], indptr[j + 1]
+            while lo < hi:  # entry (j, i): binary search in the sorted row j
+                mid = (lo + hi) // 2
+                if indices[mid] < i:
+                    lo = mid + 1
+                else:
+                    hi = mid
+            if lo == indptr[j + 1] or indices[lo] != i:
+                return out, False
+            out[p] = lo
+    return out, True
+
+
+def mirror_slots(indptr: IntArray, indices: IntArray) -> IntArray | None:
+    """For each stored entry (i, j) of a canonical CSR pattern, the slot of its mirror (j, i).
+
+    ``data[mirror]`` is then the values of the transpose on the same pattern, and
+    ``0.5 * (data + data[mirror])`` those of the symmetric part, symmetric bit for bit.
+    None when the pattern is not structurally symmetric. *Shapes:* ``(n + 1,)`` and
+    ``(nnz,)``; returns ``(nnz,)``.
+    """
+    out, ok = _mirror_slots(
+        np.ascontiguousarray(indptr, dtype=np.int64), np.ascontiguousarray(indices, dtype=np.int64)
+    )
+    return out if ok else None
+
+
+@njit(cache=True)
 def _merged_values(n_slots, k_slot, a, kx, b, ky, x_slot, xv):  # type: ignore[no-untyped-def]
     data = np.zeros(n_slots)
     for i in range(k_slot.shape[0]):
@@ -341,6 +375,7 @@ __all__ = [
     "cell_dof_table",
     "merge_pattern",
     "merged_values",
+    "mirror_slots",
     "node_block_offsets",
     "pattern_positions",
     "unique_positions",

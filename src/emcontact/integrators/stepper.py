@@ -30,6 +30,7 @@ from emcontact.assembly.internal_force import ForceMode
 from emcontact.assembly.sparsity import (
     merge_pattern,
     merged_values,
+    mirror_slots,
     pattern_positions,
     unique_positions,
 )
@@ -179,6 +180,26 @@ MAX_REFRESH = 160
 """At most this many columns (held plus wanted rows) for a refreshing border; with more, the
 step keeps the held rows' values (and :data:`MAX_BORDER` applies)."""
 
+FACTOR_CONTACT_ROWS = False
+"""Whether a fresh factorisation of a contact step holds its enforced contact rows. Without them
+(the default) the solver factorises ``w K + c_M M`` with the contact second derivatives alone,
+and every enforced row comes in through the bordered system
+(:class:`~emcontact.solvers.bordered.BorderedSystem`) with its values at the iterate that needs
+it: the operator is the same as that of a held factorisation whose rows are refreshed
+(:data:`REFRESH_ROWS`, which drops every held row), without the |H| columns that drop them and
+with a Schur complement of |N| instead of |H| + |N|. Steps with more than
+:data:`MAX_REFRESH` enforced rows, or with bilateral rows, factorise their rows as before."""
+
+SYMMETRIC_HELD = True
+"""A fresh Newton matrix without its contact rows (:data:`FACTOR_CONTACT_ROWS`) is factorised
+as its symmetric part (A + A^T) / 2, which the linear solver may factorise as symmetric
+positive definite (PARDISO's Cholesky: half the factors, about half the analysis and
+factorisation time and two thirds of the time of the borders' solves on the ``tori``). The
+skew part of the algorithmic (energy-momentum) stress tangent is small, about 0.3 % of the
+matrix there; the iteration converges to the same solution, since the residual is exact, and
+took the same 93 iterations on 10 steps from t = 3.12. Steps that factorise their rows keep
+the matrix as it is."""
+
 ReuseKey = tuple[float, float, float]
 """(c_M, w, s) of a factored Newton matrix: its coefficients and its multiplier scale."""
 
@@ -294,6 +315,8 @@ class Stepper:
         # how the triplets of the last Newton matrix map onto CSR storage (reused while the
         # triplet pattern repeats, i.e. for every iteration of one Newton solve)
         self._csr_plan: _CsrPlan | None = None
+        # (CSR indices of a Newton matrix without rows, the slot of each entry's mirror)
+        self._mirror: tuple[IntArray, IntArray | None] | None = None
         # (c_M, w, s) of the Newton matrix whose factorisation the solver holds, when later
         # iterates and steps may reuse it (no bilateral rows); None otherwise. Its contact rows
         # are _reuse_active (later sets differ from them through a bordered system).
@@ -533,6 +556,32 @@ class Stepper:
                 del self._border_dropped[r]
         return border
 
+    def _symmetric_part(self, A: sp.csr_matrix) -> sp.csr_matrix:
+        """(A + A^T) / 2 on A's pattern, for a factorisation that holds no rows.
+
+        See :data:`SYMMETRIC_HELD`; A unchanged where the pattern is not structurally
+        symmetric or the option is off. The mirror slots are kept with the pattern's plan.
+        """
+        if not SYMMETRIC_HELD:
+            return A
+        if self._mirror is None or self._mirror[0] is not A.indices:
+            self._mirror = (A.indices, mirror_slots(A.indptr, A.indices))
+        mirror = self._mirror[1]
+        if mirror is None:
+            return A
+        S = sp.csr_matrix((0.5 * (A.data + A.data[mirror]), A.indices, A.indptr), shape=A.shape)
+        S.has_canonical_format = True
+        return S
+
+    def _rows_apart(self, active: BoolArray, can_reuse: bool) -> bool:
+        """Whether a fresh Newton matrix leaves the enforced contact rows to the border.
+
+        See :data:`FACTOR_CONTACT_ROWS`: only where the factorisation may be reused (the
+        border needs it) and there are enforced rows, at most :data:`MAX_REFRESH` of them.
+        """
+        n_act = int(np.count_nonzero(active))
+        return not FACTOR_CONTACT_ROWS and can_reuse and 0 < n_act <= MAX_REFRESH
+
     def _held_drop_columns(self) -> FloatArray:
         """K_H^{-1} U for dropping every held row: one solve of all of them, per factorisation.
 
@@ -563,11 +612,13 @@ class Stepper:
 
     def _newton_matrix(
         self, K: sp.csr_matrix, co: StepCoefficients, blocks: list[_RowBlock],
-        Ts: list[sp.spmatrix | Triplets], m: int,
+        Ts: list[sp.spmatrix | Triplets], m: int, with_rows: bool = True,
     ) -> tuple[sp.csr_matrix, float]:  # fmt: skip
         """The saddle-point matrix of the module docstring, assembled from COO triplets at once.
 
-        Returns the matrix and the multiplier scale s.
+        Returns the matrix and the multiplier scale s. With ``with_rows`` False, the matrix of the
+        ``n`` unknowns alone (``w K + c_M M`` and the tangents ``Ts``) and the scale s that
+        the ``m`` rows get in the bordered systems (:data:`FACTOR_CONTACT_ROWS`).
         """
         n = self.model.n_dofs
         w = co.w_new
@@ -584,6 +635,7 @@ class Stepper:
             dp = self._diag_pos
             diag = w * K.data[dp] + co.c_mass * self._mass_data[dp]
             scale = float(np.mean(np.abs(diag))) or 1.0
+        if m and with_rows:
             offset = n
             for b in blocks:
                 for M, is_force in ((b.F, True), (b.G, False)):
@@ -601,7 +653,7 @@ class Stepper:
                         cols.append(c)
                         vals.append(scale * v)
                 offset += int(b.rows.sum()) if b.rows is not None else b.F.shape[0]
-        size = n + m
+        size = n + m if with_rows else n
         empty = np.zeros(0, dtype=np.int64)
         r_x = np.concatenate(rows) if rows else empty
         c_x = np.concatenate(cols) if cols else empty
@@ -700,7 +752,12 @@ class Stepper:
             if int(active.sum() + self._reuse_active.sum()) > MAX_REFRESH:
                 self._refresh_rows = False
         changed = int(np.count_nonzero(self._reuse_active != active)) if held_ok else 0
-        use_old = held_ok and (self._refresh_rows or changed <= MAX_BORDER)
+        rows_apart = self._rows_apart(active, can_reuse)  # a fresh matrix without its rows
+        use_old = held_ok and (
+            self._refresh_rows
+            or changed <= MAX_BORDER
+            or (rows_apart and not self._reuse_active.any())  # all rows through the border
+        )
         border: BorderedSystem | None = None  # built at the first solve that needs it
         held_scale = old[2] if use_old and old is not None else 1.0  # s of the held matrix
         merit_prev = np.inf  # ||(R, s Phi)|| of the last iterate: what a reused solve reduces
@@ -796,6 +853,7 @@ class Stepper:
                 if (
                     use_old
                     and border is None
+                    and (active.any() or self._reuse_active.any())
                     and (self._refresh_rows or not np.array_equal(self._reuse_active, active))
                 ):
                     try:
@@ -821,17 +879,28 @@ class Stepper:
                         assert K is not None
                         if combine is not None:  # no rows: K is w K + c_M M already
                             A, scale = K, 1.0
+                        elif rows_apart:  # the contact rows come through a border
+                            A, scale = self._newton_matrix(K, co, blocks, Ts, m, with_rows=False)
+                            A = self._symmetric_part(A)
                         else:
                             A, scale = self._newton_matrix(K, co, blocks, Ts, m)
                         self._reuse_key = None
                         self.solver.factor(A, copy=False)  # A is not changed later
                         if can_reuse:
                             self._reuse_key = (key[0], key[1], scale)
-                            self._reuse_active = active.copy()
+                            self._reuse_active = (  # the factored matrix's own rows
+                                np.zeros_like(active) if rows_apart else active.copy()
+                            )
                         held_scale = scale
                         border = None
                         self._refresh_rows = False  # the held rows are this iterate's
                         use_old = can_reuse  # the next iterates solve with this factorisation
+                        if rows_apart:
+                            try:
+                                border = self._border(state.q, q1, active, co.w_new, scale)
+                            except SolverError as exc:  # the step repeats with its rows factorised
+                                reused = True
+                                raise StepFailedError(str(exc)) from exc
                     rhs = -np.concatenate([R, scale * phi]) if m else -R
                     dx = self.solver.solve(rhs) if border is None else border.solve(rhs)
                 except SolverError as exc:
@@ -953,7 +1022,9 @@ class Stepper:
         self._border_owner = None  # a step starts without border columns (see BORDER_CACHE)
         self._step_rates = []
         self._refresh_rows = (
-            REFRESH_ROWS and self._reuse_key is not None and bool(self._reuse_active.any())
+            REFRESH_ROWS
+            and self._reuse_key is not None
+            and (bool(self._reuse_active.any()) or not FACTOR_CONTACT_ROWS)
         )
         refreshing = self._refresh_rows  # (a fresh factorisation in the step ends it)
         held_at_start = self.solver.factored_matrix

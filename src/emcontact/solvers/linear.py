@@ -54,6 +54,7 @@ from typing import Any, Final, Protocol, Self, runtime_checkable
 import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
+from numba import njit
 from numpy.typing import NDArray
 from scipy.sparse import csr_matrix
 
@@ -325,6 +326,10 @@ class _DirectSolverBase:
         """Try to repair an inaccurate solution (return True if :meth:`_do_solve` may retry)."""
         return False
 
+    def _kind_changes(self, A: csr_matrix) -> bool:
+        """Whether ``A``, of the analysed pattern, needs another kind of factorisation."""
+        return False
+
     # -- public interface --------------------------------------------------------------------
 
     @property
@@ -375,7 +380,9 @@ class _DirectSolverBase:
         C = _prepare_matrix(A, self.name, copy)
         t_an = 0.0
         single = self._wants_single(C.shape[0])
-        if not self.has_pattern(C) or single != self._single:  # the analysis fixes the precision
+        if (
+            not self.has_pattern(C) or single != self._single or self._kind_changes(C)
+        ):  # the analysis fixes the precision (and the kind of factorisation)
             self._single = single
             t_an = self._analyse_prepared(C)
         try:
@@ -724,6 +731,11 @@ class _PardisoArgs:
         self.ja: Any = None
         self._pattern: tuple[Any, Any] | None = None  # keeps the arrays behind ia, ja alive
 
+    def set_mtype(self, mtype: int) -> None:
+        """The PARDISO matrix type of the calls from now on (after a release, phase -1)."""
+        self.ps.set_matrix_type(mtype)
+        self._mtype = ctypes.c_int32(mtype)
+
     def set_pattern(self, ia: NDArray[np.int32], ja: NDArray[np.int32]) -> None:
         """Point ``ia``, ``ja`` at the one-based int32 index arrays of a pattern."""
         self._pattern = (ia, ja)
@@ -796,8 +808,53 @@ def _locate_mkl_rt() -> None:
             return
 
 
+@njit(cache=True)
+def _csr_symmetric(indptr, indices, data):  # type: ignore[no-untyped-def]
+    n = indptr.shape[0] - 1
+    for i in range(n):
+        for p in range(indptr[i], indptr[i + 1]):
+            j = indices[p]
+            lo, hi = indptr[j], indptr[j + 1]
+            while lo < hi:  # entry (j, i): binary search in the sorted row j
+                mid = (lo + hi) // 2
+                if indices[mid] < i:
+                    lo = mid + 1
+                else:
+                    hi = mid
+            if lo == indptr[j + 1] or indices[lo] != i or data[lo] != data[p]:
+                return False
+    return True
+
+
+def is_symmetric(A: csr_matrix) -> bool:
+    """Whether a canonical CSR matrix equals its transpose, pattern and values bit for bit.
+
+    Stops at the first entry without its mirror image (a non-symmetric matrix is usually
+    seen in its first rows). *Shape of A:* ``(n, n)``.
+    """
+    result: bool = _csr_symmetric(A.indptr, A.indices, A.data)
+    return result
+
+
+def _upper_positions(A: csr_matrix) -> NDArray[np.int64]:
+    """Positions in ``A.data`` of the upper triangle (column >= row), row by row."""
+    rows = np.repeat(np.arange(A.shape[0]), np.diff(A.indptr))
+    return np.flatnonzero(A.indices >= rows)
+
+
+_MTYPE_NONSYMMETRIC: Final = 11
+_MTYPE_SPD: Final = 2
+
+
 class PardisoSolver(_DirectSolverBase):
-    """Intel MKL PARDISO (real non-symmetric, mtype 11) through pypardiso.
+    """Intel MKL PARDISO through pypardiso: LU (real non-symmetric, mtype 11), or Cholesky.
+
+    A matrix that equals its transpose bit for bit is factorised as symmetric positive definite
+    (mtype 2, its upper triangle): half the factors, and on the ``tori`` Newton matrices without
+    contact rows about half the time of the analysis and the factorisation and two thirds of
+    the time of a solve with many right-hand sides. If that factorisation meets a non-positive
+    pivot, the matrix is analysed and factorised with LU instead, and so are the later
+    matrices of the same pattern.
 
     :meth:`analyse` runs PARDISO phase 11 (METIS ordering, symbolic factorisation, and the
     weighted matching and scaling that handle the zero multiplier block); :meth:`factor` runs
@@ -860,6 +917,14 @@ class PardisoSolver(_DirectSolverBase):
         self._args = _PardisoArgs(ps)  # holds the analysed pattern's one-based index arrays
         self._a: NDArray[np.floating[Any]] = np.zeros(0)  # the factorised values (as factorised)
         self._finalizer = weakref.finalize(self, _pardiso_release, self._args)
+        self._cholesky = False  # the analysis (and factors) are those of mtype 2
+        self._upper: NDArray[np.int64] | None = None  # the upper triangle's positions (mtype 2)
+        self._lu_only = False  # the analysed pattern had a matrix that is not positive definite
+
+    @property
+    def cholesky(self) -> bool:
+        """Whether the current factors are a Cholesky factorisation (mtype 2)."""
+        return self._cholesky and self._A is not None
 
     @property
     def perturbed_pivots(self) -> int:
@@ -879,14 +944,30 @@ class PardisoSolver(_DirectSolverBase):
             raise _singular(self.name, f"{what}: error {error}, {text}")
         raise SolverError(f"{self.name}: {what} failed with error {error} ({text})")
 
-    def _do_analyse(self, A: csr_matrix) -> None:
+    def _kind_changes(self, A: csr_matrix) -> bool:
+        return (not self._lu_only and is_symmetric(A)) != self._cholesky
+
+    def _do_analyse(self, A: csr_matrix, lu_only: bool = False) -> None:
         if A.nnz >= _INT32_MAX or A.shape[0] >= _INT32_MAX:
             raise SolverError(f"{self.name}: the matrix is too large for 32-bit PARDISO indices")
         self._do_release()
         if not self._finalizer.alive:
             self._finalizer = weakref.finalize(self, _pardiso_release, self._args)
-        ia = (A.indptr + 1).astype(np.int32)
-        ja = (A.indices + 1).astype(np.int32)
+        self._lu_only = lu_only
+        self._cholesky = not lu_only and is_symmetric(A)
+        self._args.set_mtype(_MTYPE_SPD if self._cholesky else _MTYPE_NONSYMMETRIC)
+        # the nonsymmetric scaling and matching (zero multiplier block) for LU only
+        self._ps.iparm[10] = self._ps.iparm[12] = 0 if self._cholesky else 1
+        self._upper = _upper_positions(A) if self._cholesky else None
+        if self._upper is not None:
+            rows = np.repeat(np.arange(A.shape[0]), np.diff(A.indptr))[self._upper]
+            indptr = np.zeros(A.shape[0] + 1, dtype=np.int64)
+            np.cumsum(np.bincount(rows, minlength=A.shape[0]), out=indptr[1:])
+            indices = A.indices[self._upper]
+        else:
+            indptr, indices = A.indptr, A.indices
+        ia = (indptr + 1).astype(np.int32)
+        ja = (indices + 1).astype(np.int32)
         n = A.shape[0]
         # minimum degree orders small matrices faster than METIS, with about the same fill
         self._ps.iparm[1] = 0 if n < _PARDISO_MINIMUM_DEGREE_BELOW else 2
@@ -894,16 +975,29 @@ class PardisoSolver(_DirectSolverBase):
         dtype = np.float32 if self._single else np.float64
         dummy = np.zeros(n, dtype=dtype)
         self._args.set_pattern(ia, ja)
-        error = self._args.call(_PHASE_ANALYSE, n, A.data.astype(dtype), dummy, dummy.copy())
+        values: NDArray[np.floating[Any]] = self._values_of(A).astype(dtype)
+        error = self._args.call(_PHASE_ANALYSE, n, values, dummy, dummy.copy())
         if error != 0:
             _pardiso_release(self._args)
         self._check(error, "analysis (phase 11)")
 
+    def _values_of(self, A: csr_matrix) -> NDArray[np.float64]:
+        """The values PARDISO takes: all of them, or the upper triangle's for Cholesky."""
+        values: NDArray[np.float64] = A.data if self._upper is None else A.data[self._upper]
+        return values
+
     def _do_factor(self, A: csr_matrix) -> int:
         n = A.shape[0]
-        self._a = A.data.astype(np.float32) if self._single else A.data
+        values = self._values_of(A)
+        self._a = values.astype(np.float32) if self._single else values
         dummy = np.zeros(n, dtype=self._a.dtype)
         error = self._args.call(_PHASE_FACTOR, n, self._a, dummy, dummy.copy())
+        if error == -4 and self._cholesky:  # not positive definite: LU for this pattern
+            t0 = time.perf_counter()
+            self._do_analyse(A, lu_only=True)
+            self.stats.n_analyse += 1
+            self.stats.t_analyse += time.perf_counter() - t0
+            return self._do_factor(A)
         self._check(error, "numerical factorisation (phase 22)")
         return int(self._ps.iparm[17])
 
@@ -1029,6 +1123,7 @@ __all__ = [
     "SolverStats",
     "SparseDirectSolver",
     "SuperLUSolver",
+    "is_symmetric",
     "make_linear_solver",
     "pardiso_available",
 ]

@@ -4,8 +4,9 @@ from __future__ import annotations
 
 import numpy as np
 import pytest
+import scipy.sparse as sp
 
-from emcontact.assembly.sparsity import unique_positions
+from emcontact.assembly.sparsity import mirror_slots, unique_positions
 
 
 def _reference(rows: np.ndarray, cols: np.ndarray, n_cols: int) -> tuple[np.ndarray, ...]:
@@ -48,3 +49,25 @@ def test_unique_positions_of_dense_blocks() -> None:
 def test_unique_positions_rejects_positions_outside(rows: list[int], cols: list[int]) -> None:
     with pytest.raises(ValueError, match=r"outside|shape"):
         unique_positions(np.array(rows), np.array(cols), 3, 4)
+
+
+def test_mirror_slots_give_the_transpose_on_the_pattern() -> None:
+    rng = np.random.default_rng(9)
+    n = 60
+    dofs = rng.integers(0, n, (30, 5))  # symmetric blocks: a structurally symmetric pattern
+    rows = np.repeat(dofs[:, :, None], 5, axis=2).ravel()
+    cols = np.repeat(dofs[:, None, :], 5, axis=1).ravel()
+    A = sp.csr_matrix((rng.standard_normal(rows.size), (rows, cols)), shape=(n, n))
+    A.sum_duplicates()
+    mirror = mirror_slots(A.indptr, A.indices)
+    assert mirror is not None
+    At = sp.csr_matrix(A.T)
+    At.sum_duplicates()
+    np.testing.assert_array_equal(A.data[mirror], At.data)  # the transpose, slot by slot
+    S = sp.csr_matrix((0.5 * (A.data + A.data[mirror]), A.indices, A.indptr), shape=A.shape)
+    assert (S != S.T).nnz == 0  # symmetric bit for bit
+    stored = set(zip(*(np.repeat(np.arange(n), np.diff(A.indptr)), A.indices), strict=True))
+    i, j = next((i, j) for i in range(n) for j in range(i + 1, n) if (i, j) not in stored)
+    B = sp.csr_matrix(A + sp.csr_matrix(([1.0], ([i], [j])), shape=(n, n)))
+    B.sum_duplicates()
+    assert mirror_slots(B.indptr, B.indices) is None  # (i, j) without (j, i)

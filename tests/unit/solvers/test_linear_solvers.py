@@ -9,6 +9,7 @@ from collections.abc import Iterator
 import numpy as np
 import pytest
 import scipy.sparse as sp
+import scipy.sparse.linalg as spla
 
 from emcontact.errors import SolverError
 from emcontact.solvers import linear
@@ -353,6 +354,50 @@ def test_pardiso_reanalyses_when_stale_matching_fails() -> None:
     x = s.solve(b)
     assert rel_residual(A2, x, b) < 1e-10
     assert s.stats.n_analyse == 2 and s.stats.n_factor == 3
+    s.close()
+
+
+def test_is_symmetric_compares_pattern_and_values_bit_for_bit() -> None:
+    rng = np.random.default_rng(4)
+    A = fe_block(3, 3, 2, rng, asym=0.0)
+    A.sort_indices()
+    assert linear.is_symmetric(A)
+    B = A.copy()
+    B.data[5] = np.nextafter(B.data[5], np.inf)  # one entry one ulp off its mirror
+    assert not linear.is_symmetric(B)
+    C = sp.csr_matrix(A + sp.csr_matrix(([1.0], ([0], [A.shape[0] - 1])), shape=A.shape))
+    C.sort_indices()
+    assert not linear.is_symmetric(C)  # an entry without a mirror in the pattern
+
+
+def test_pardiso_factorises_symmetric_positive_definite_matrices_by_cholesky() -> None:
+    """A symmetric matrix goes to the Cholesky factorisation (mtype 2); one that is not
+    positive definite falls back to LU, and so do later matrices of its pattern; a matrix of
+    the pattern that is not symmetric is analysed again for LU; each solution is exact."""
+    s = _pardiso()
+    rng = np.random.default_rng(5)
+    spd = fe_block(4, 3, 3, rng, asym=0.0)
+    b = rng.standard_normal(spd.shape[0])
+    s.factor(spd)
+    assert s.cholesky and s.stats.n_analyse == 1
+    assert rel_residual(spd, s.solve(b), b) < 1e-12
+    lam_max = float(spla.eigsh(spd, k=1, return_eigenvectors=False)[0])
+    indefinite = sp.csr_matrix(spd - 0.5 * lam_max * sp.identity(spd.shape[0]))
+    s.factor(indefinite)  # same pattern, not positive definite: LU
+    assert not s.cholesky and s.stats.n_analyse == 2
+    assert rel_residual(indefinite, s.solve(b), b) < 1e-10
+    s.factor(spd)  # the pattern stays with LU
+    assert not s.cholesky and s.stats.n_analyse == 2
+    assert rel_residual(spd, s.solve(b), b) < 1e-10
+    nonsym = new_values(spd, 6)
+    s.factor(nonsym)
+    assert not s.cholesky and s.stats.n_analyse == 2
+    assert rel_residual(nonsym, s.solve(b), b) < 1e-10
+    other = fe_block(3, 3, 3, rng, asym=0.0)  # a new pattern: Cholesky again
+    s.factor(other)
+    assert s.cholesky and s.stats.n_analyse == 3
+    s.factor(new_values(other, 7))  # symmetric no more: LU, analysed again
+    assert not s.cholesky and s.stats.n_analyse == 4
     s.close()
 
 
