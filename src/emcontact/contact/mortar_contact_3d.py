@@ -129,7 +129,9 @@ class MortarContact3D(WeightedGapRows):
         self._start_eval: tuple[FloatArray, FloatArray, FloatArray] | None = None
         self._force_memo: _ForceMemo | None = None
         # (q, pairs, their weighted gaps, row weights of those pairs) of the last subset
-        self._subset_eval: tuple[FloatArray, IntArray, FloatArray, FloatArray] | None = None
+        self._subset_eval: (
+            tuple[FloatArray, IntArray, FloatArray, FloatArray, FloatArray] | None
+        ) = None  # ... and the pairs' contributions to the row weights
         self._pairs = pairs
         self._pair_keys = pairs[:, 0] * self._m.shape[0] + pairs[:, 1]
         nodes = np.concatenate([self._s[pairs[:, 0]], self._m[pairs[:, 1]]], axis=1)
@@ -338,12 +340,13 @@ class MortarContact3D(WeightedGapRows):
         Gonzalez correction, which vanishes as the step converges to a smooth motion), and
         :math:`\sum_A\lambda_A\nabla^2\tilde g_A(q_{n+1})` for the endpoint form. Only pairs
         whose rows carry a multiplier are evaluated, and each pair's four second derivatives
-        are kept once computed (at the first iterate that loads the pair), for
+        are kept once computed (at the first iterate that loads the pair; not those of a pair
+        whose faces do not overlap there, which are zero and computed again next time), for
         :data:`HESSIAN_REUSE_STEPS` steps while the pair stays a candidate: the Newton matrix
         is then exact up to the drift since that iterate, which changes the convergence rate
         of Newton only, never the converged step. With ``rows``, the
         other pairs of those rows are included as zero blocks (the pattern then depends on
-        ``rows`` only).
+        ``rows`` only); without, the pairs whose blocks are zero are left out.
         """
         if not self.has_pairs:
             return None
@@ -352,6 +355,7 @@ class MortarContact3D(WeightedGapRows):
             return self._tangent_triplets(None, loaded, rows)
         keys = self._pair_keys
         new = np.array([p for p in loaded if int(keys[p]) not in self._hessians], dtype=np.int64)
+        this_time: dict[int, FloatArray] = {}  # (zero) second derivatives not kept
         if new.size:
             nodes = self._nodes[new]
             x_n, x_1 = q_n.reshape(-1, 3), q_1.reshape(-1, 3)
@@ -361,19 +365,27 @@ class MortarContact3D(WeightedGapRows):
                 h = mortar_weighted_gap_row_hessians_3d(at)
             except SegmentationError as exc:
                 raise self._guard(exc, new) from exc
+            zero = ~np.any(h != 0.0, axis=(1, 2, 3))  # no overlap: not kept (it may come)
             for k, p in enumerate(new):
+                if zero[k]:
+                    this_time[int(keys[p])] = h[k]
+                    continue
                 self._hessians[int(keys[p])] = h[k]
                 self._hessian_step[int(keys[p])] = self._step_count
+        kept = {**this_time, **self._hessians}  # (the few not kept, then the kept ones)
         # sum_A lam_A H_A per pair, chunk by chunk: the stacked second derivatives of all
         # loaded pairs (4 x 24 x 24 each) would be copied through memory once more
         blocks = np.empty((loaded.size, 24, 24))
         lp_l = lp[loaded]
         for lo in range(0, loaded.size, _CONTRACT_CHUNK):
             chunk = loaded[lo : lo + _CONTRACT_CHUNK]
-            hs = np.stack([self._hessians[int(keys[p])] for p in chunk])
+            hs = np.stack([kept[int(keys[p])] for p in chunk])
             blocks[lo : lo + chunk.size] = np.einsum("pa,paij->pij", lp_l[lo : lo + chunk.size], hs)
         if mode is not ForceMode.ENDPOINT:
             blocks *= 0.5  # (exact: the same values as the factor inside the sum)
+        if rows is None:  # the pattern may follow the values: no zero blocks
+            live = np.flatnonzero(np.any(blocks != 0.0, axis=(1, 2)))
+            blocks, loaded = blocks[live], loaded[live]
         return self._tangent_triplets(blocks, loaded, rows)
 
     # -- UnilateralConstraint ---------------------------------------------------------------
@@ -390,7 +402,7 @@ class MortarContact3D(WeightedGapRows):
         kept = self._kept_evaluation(q)
         if kept is not None:
             return kept
-        g, w = self._segmented(q, None)
+        g, w = self._completed(q)
         entry = (np.array(q, dtype=np.float64), g, w)
         q_n = self._step_qn  # the q_n of the step's begin_step
         if q_n is not None and q_n.shape == q.shape and np.array_equal(q_n, q):
@@ -427,23 +439,49 @@ class MortarContact3D(WeightedGapRows):
         kept = self._subset_eval
         if kept is not None and np.array_equal(kept[1], sub) and np.array_equal(kept[0], q):
             return kept[2], kept[3]
-        g, w = self._segmented(q, sub)
-        self._subset_eval = (np.array(q, dtype=np.float64), sub, g, w)
+        g, d = self._segmented_pairs(q, sub)
+        w = rows_sum(d, self._pair_rows[sub], self.n_rows)
+        self._subset_eval = (np.array(q, dtype=np.float64), sub, g, w, d)
         return g, w
 
-    def _segmented(self, q: FloatArray, sub: IntArray | None) -> tuple[FloatArray, FloatArray]:
+    def _completed(self, q: FloatArray) -> tuple[FloatArray, FloatArray]:
+        """All pairs at q: those of the kept subset evaluation at q taken, the others segmented.
+
+        A set check evaluates every row at the iterate whose residual has just segmented the
+        enforced rows' pairs (about half of the pairs, and most of the overlapping ones). The
+        per-pair values are those of a full pass bit for bit, and the row weights are summed
+        over all pairs in their order, as a full pass sums them. *Shapes:* ``(n_pairs, 4)``
+        and ``(n_rows,)``.
+        """
+        kept = self._subset_eval
+        n_p = self._nodes.shape[0]
+        if kept is None or kept[1].size == 0 or not np.array_equal(kept[0], q):
+            g, d = self._segmented_pairs(q, None)
+        else:
+            sub = kept[1]
+            rest = np.ones(n_p, dtype=bool)
+            rest[sub] = False
+            others = np.flatnonzero(rest)
+            g, d = np.empty((n_p, 4)), np.empty((n_p, 4))
+            g[sub], d[sub] = kept[2], kept[4]
+            if others.size:
+                g[others], d[others] = self._segmented_pairs(q, others)
+        return g, rows_sum(d, self._pair_rows, self.n_rows)
+
+    def _segmented_pairs(
+        self, q: FloatArray, sub: IntArray | None
+    ) -> tuple[FloatArray, FloatArray]:
         """One segmentation pass over the pairs ``sub`` (None: all) at q, nothing kept.
 
-        Their weighted gaps (*shape* ``(n_sub, 4)``) and the row weights summed over them, in
-        the order of the pairs (*shape* ``(n_rows,)``).
+        Their weighted gaps and their contributions to the row weights D_A (the mortar
+        integrals summed over the mortar nodes), each *shape* ``(n_sub, 4)``.
         """
         local = self._local(q) if sub is None else self._local_of(q, sub)
         try:
             g, d, _ = mortar_pairs_3d(local)
         except SegmentationError as exc:
             raise self._guard(exc, sub) from exc
-        pair_rows = self._pair_rows if sub is None else self._pair_rows[sub]
-        return g, rows_sum(d.sum(axis=2), pair_rows, self.n_rows)
+        return g, d.sum(axis=2)
 
     def values_and_tolerances(
         self, q: FloatArray, relative: float, *, rows: BoolArray | None = None

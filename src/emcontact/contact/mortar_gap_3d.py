@@ -198,7 +198,9 @@ def mortar_weighted_gap_row_hessians_3d(local: FloatArray) -> FloatArray:
     smooth both agree to O(h); where the step crosses a change of the clip polygon's topology
     (for instance coincident nonmortar and mortar edges, where the gradient has a jump) one of
     them is of the order jump / h and is discarded instead of spoiling the Newton matrix.
-    The result is symmetrised.
+    The result is symmetrised. A pair whose gradient vanishes (its faces do not overlap) gets
+    zero second derivatives without the differences: where they overlap on one side of the
+    step only, one of the two differences is zero and the rule gives zero as well.
 
     Args:
         local: Pair coordinates. *Shape:* ``(n_pairs, 24)``.
@@ -206,9 +208,14 @@ def mortar_weighted_gap_row_hessians_3d(local: FloatArray) -> FloatArray:
     Returns:
         *Shape:* ``(n_pairs, 4, 24, 24)``.
     """
-    x = _as_pairs(local)
+    x_all = _as_pairs(local)
+    g_all = mortar_weighted_gap_gradient_3d(x_all)
+    live = np.flatnonzero(np.any(g_all != 0.0, axis=(1, 2)))
+    result: FloatArray = np.zeros((x_all.shape[0], 4, 24, 24))
+    if live.size == 0:
+        return result
+    x, g0 = x_all[live], g_all[live]
     h = HESSIAN_STEP * _face_size(x)
-    g0 = mortar_weighted_gap_gradient_3d(x)
     out = np.empty((x.shape[0], 4, 24, 24))
     for j in range(24):
         xp = x.copy()
@@ -218,7 +225,7 @@ def mortar_weighted_gap_row_hessians_3d(local: FloatArray) -> FloatArray:
         bwd = (g0 - mortar_weighted_gap_gradient_3d(xp)) / h[:, None, None]
         small = np.where(np.abs(fwd) <= np.abs(bwd), fwd, bwd)
         out[:, :, :, j] = np.where(fwd * bwd > 0.0, small, 0.0)
-    result: FloatArray = 0.5 * (out + out.transpose(0, 1, 3, 2))
+    result[live] = 0.5 * (out + out.transpose(0, 1, 3, 2))
     return result
 
 

@@ -435,6 +435,7 @@ class Stepper:
         active: BoolArray,
         t1: float,
         want_tangent: bool = True,
+        pattern_rows: bool = True,
     ) -> tuple[
         FloatArray,
         FloatArray,
@@ -481,8 +482,9 @@ class Stepper:
             if want_tangent:
                 blocks.append(_RowBlock(F, c.jacobian_rows(q1, rows=need), act))
                 # pattern by the enforced rows: the solver's analysis survives the first
-                # iterate of a newly enforced row, whose multiplier is still zero
-                T = c.tangent_rows(q_n, q1, lk, mode, rows=need)
+                # iterate of a newly enforced row, whose multiplier is still zero (a matrix
+                # without rows is analysed anew at each factorisation: the blocks alone)
+                T = c.tangent_rows(q_n, q1, lk, mode, rows=need if pattern_rows else None)
                 if T is not None:
                     Ts.append(T)
         phi = np.concatenate(phis) if phis else np.zeros(0)
@@ -784,7 +786,7 @@ class Stepper:
                     raise StepFailedError(f"inverted element in body {bad.body!r}, cell {bad.cell}")
                 Md = self.model.mass @ (d - co.d_hat) if co.c_mass else None
                 f_b, f_k, phi, phi_tol, blocks, Ts = self._constraint_terms(
-                    state.q, q1, lam, lam_c, active, t1, want_tangent
+                    state.q, q1, lam, lam_c, active, t1, want_tangent, not rows_apart
                 )
                 res = newton_residual(
                     co.c_mass, co.w_new, co.w_old, Md, f_int, f_ext, f_b, f_k, r_old,

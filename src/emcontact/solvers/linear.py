@@ -74,8 +74,9 @@ AUTO_SUPERLU_BELOW: Final = 100
 
 SINGLE_PRECISION_BOUND: Final = 1e-4
 """Largest relative residual ``||A x - b|| / ||b||`` accepted from the first solve after a
-single-precision factorisation; above it the factorisation is repeated in double precision. A
-Newton iteration with such a solve contracts by about this factor from the precision alone."""
+single-precision factorisation (its first right-hand side where it has several); above it the
+factorisation is repeated in double precision. A Newton iteration with such a solve contracts
+by about this factor from the precision alone."""
 
 AUTO_SINGLE_FROM: Final = 20_000
 """``"auto"`` precision factorises systems of at least this many unknowns in single precision
@@ -429,7 +430,9 @@ class _DirectSolverBase:
             x = self._do_solve(rhs)
             if self._verify:  # the first solve with single-precision factors
                 self._verify = False
-                if not self._relative_residual(rhs, x) <= SINGLE_PRECISION_BOUND:
+                # (its first right-hand side: a border solves for many columns at once)
+                b0, x0 = (rhs, x) if rhs.ndim == 1 else (rhs[:, :1], x[:, :1])
+                if not self._relative_residual(b0, x0) <= SINGLE_PRECISION_BOUND:
                     self._refactor_in_double()
                     x = self._do_solve(rhs)
             problem = self._solution_problem(rhs, x)

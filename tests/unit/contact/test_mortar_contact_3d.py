@@ -322,3 +322,24 @@ def test_sliver_rows_have_no_averaged_gap() -> None:
     assert ev.sum() == 6 and np.all(phi[ev] < 0.0)  # the two node columns over the surface
     np.testing.assert_array_equal(gaps[ev], phi[ev] / w[ev])
     np.testing.assert_allclose(gaps[ev], -0.02, rtol=1e-12)
+
+
+def test_values_of_all_rows_segment_only_the_pairs_not_yet_evaluated(
+    monkeypatch: pytest.MonkeyPatch,
+) -> None:
+    """All rows' values at the iterate whose residual segmented some rows' pairs (a set check)
+    segment the other pairs alone, and equal a fresh block's bit for bit."""
+    calls = _count_pairs_of(monkeypatch, "mortar_pairs_3d")
+    block, qn, q1 = _stepped_boxes(7)
+    rows = np.zeros(block.n_rows, dtype=bool)
+    rows[0] = True
+    some = block._subset(rows)
+    assert some is not None and 0 < some.size < block._nodes.shape[0]
+    block.values_and_tolerances(q1, 1e-10, rows=rows)
+    n_calls = len(calls)
+    phi = block.values(q1)
+    assert calls[n_calls:] == [block._nodes.shape[0] - some.size]  # the others only
+    fresh_block, _ = _two_boxes()
+    fresh_block.begin_step(qn, q1)
+    assert np.array_equal(phi, fresh_block.values(q1))  # bit for bit
+    assert np.array_equal(block.tolerance(q1, 1e-10), fresh_block.tolerance(q1, 1e-10))
