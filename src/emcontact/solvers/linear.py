@@ -855,9 +855,10 @@ class PardisoSolver(_DirectSolverBase):
     A matrix that equals its transpose bit for bit is factorised as symmetric positive definite
     (mtype 2, its upper triangle): half the factors, and on the ``tori`` Newton matrices without
     contact rows about half the time of the analysis and the factorisation and two thirds of
-    the time of a solve with many right-hand sides. If that factorisation meets a non-positive
-    pivot, the matrix is analysed and factorised with LU instead, and so are the later
-    matrices of the same pattern.
+    the time of a solve with many right-hand sides. If that analysis or factorisation fails (a
+    non-positive pivot, a zero block such as that of a symmetric saddle-point matrix), the
+    matrix is analysed and factorised with LU instead, and so are the later matrices of the
+    same pattern.
 
     :meth:`analyse` runs PARDISO phase 11 (METIS ordering, symbolic factorisation, and the
     weighted matching and scaling that handle the zero multiplier block); :meth:`factor` runs
@@ -982,6 +983,9 @@ class PardisoSolver(_DirectSolverBase):
         error = self._args.call(_PHASE_ANALYSE, n, values, dummy, dummy.copy())
         if error != 0:
             _pardiso_release(self._args)
+            if self._cholesky:  # e.g. a zero block without stored diagonal: LU for the pattern
+                self._do_analyse(A, lu_only=True)
+                return
         self._check(error, "analysis (phase 11)")
 
     def _values_of(self, A: csr_matrix) -> NDArray[np.float64]:
@@ -995,7 +999,7 @@ class PardisoSolver(_DirectSolverBase):
         self._a = values.astype(np.float32) if self._single else values
         dummy = np.zeros(n, dtype=self._a.dtype)
         error = self._args.call(_PHASE_FACTOR, n, self._a, dummy, dummy.copy())
-        if error == -4 and self._cholesky:  # not positive definite: LU for this pattern
+        if error != 0 and self._cholesky:  # not positive definite: LU for this pattern
             t0 = time.perf_counter()
             self._do_analyse(A, lu_only=True)
             self.stats.n_analyse += 1

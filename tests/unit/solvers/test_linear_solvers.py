@@ -401,6 +401,24 @@ def test_pardiso_factorises_symmetric_positive_definite_matrices_by_cholesky() -
     s.close()
 
 
+def test_pardiso_factorises_a_symmetric_saddle_point_matrix_by_lu() -> None:
+    """A symmetric matrix with a zero block (held rows' [M G^T; G 0]) is not positive definite:
+    the Cholesky analysis fails and the pattern goes to LU, with an exact solution."""
+    s = _pardiso()
+    rng = np.random.default_rng(8)
+    M = fe_block(3, 3, 3, rng, asym=0.0)
+    n, m = M.shape[0], 6
+    G = sp.csr_matrix((np.ones(m), (np.arange(m), 3 * np.arange(m))), shape=(m, n))
+    A = sp.csr_matrix(sp.bmat([[M, G.T], [G, None]]))
+    A.sort_indices()
+    assert linear.is_symmetric(A)
+    b = rng.standard_normal(n + m)
+    s.factor(A)
+    assert not s.cholesky
+    assert rel_residual(A, s.solve(b), b) < 1e-10
+    s.close()
+
+
 # --------------------------------------------------------------------------------------------
 # failures
 # --------------------------------------------------------------------------------------------
