@@ -21,6 +21,7 @@ import numpy as np
 import pytest
 
 from emcontact.api import simulate
+from emcontact.assembly.sparsity import is_symmetric
 from emcontact.integrators import stepper as stepper_module
 from emcontact.mesh import generate
 from emcontact.mesh.io import write_mesh
@@ -265,7 +266,7 @@ def test_contact_steps_on_a_held_factorisation_match_fresh_factorisations(
         if A.shape[0] >= self_size[0]:  # (not the mass system's)
             counts[-1][0] += 1
             counts[-1][1] += A.shape[0] > self_size[0]
-            counts[-1][2] += linear.is_symmetric(A.tocsr())
+            counts[-1][2] += is_symmetric(A.tocsr())
         factor(self, A, **kwargs)
 
     monkeypatch.setattr(linear._DirectSolverBase, "factor", counted)

@@ -300,24 +300,50 @@ def merge_pattern(
     return indptr, indices, k_slot, x_slot
 
 
+@njit(cache=True, inline="always")
+def _mirror(indptr, indices, i, j):  # type: ignore[no-untyped-def]
+    """Slot of the entry (j, i) in the sorted row j of a CSR pattern, or -1."""
+    lo, hi = indptr[j], indptr[j + 1]
+    while lo < hi:
+        mid = (lo + hi) // 2
+        if indices[mid] < i:
+            lo = mid + 1
+        else:
+            hi = mid
+    return lo if lo < indptr[j + 1] and indices[lo] == i else -1
+
+
 @njit(cache=True)
 def _mirror_slots(indptr, indices):  # type: ignore[no-untyped-def]
     n = indptr.shape[0] - 1
     out = np.empty(indices.shape[0], dtype=np.int64)
     for i in range(n):
         for p in range(indptr[i], indptr[i + 1]):
-            j = indices[p]
-            lo, hi = indptr[j], indptr[j + 1]
-            while lo < hi:  # entry (j, i): binary search in the sorted row j
-                mid = (lo + hi) // 2
-                if indices[mid] < i:
-                    lo = mid + 1
-                else:
-                    hi = mid
-            if lo == indptr[j + 1] or indices[lo] != i:
+            out[p] = _mirror(indptr, indices, i, indices[p])
+            if out[p] < 0:
                 return out, False
-            out[p] = lo
     return out, True
+
+
+@njit(cache=True)
+def _symmetric(indptr, indices, data):  # type: ignore[no-untyped-def]
+    n = indptr.shape[0] - 1
+    for i in range(n):
+        for p in range(indptr[i], indptr[i + 1]):
+            q = _mirror(indptr, indices, i, indices[p])
+            if q < 0 or data[q] != data[p]:
+                return False
+    return True
+
+
+def is_symmetric(A: sp.csr_matrix) -> bool:
+    """Whether a canonical CSR matrix equals its transpose, pattern and values bit for bit.
+
+    Stops at the first entry without its mirror image (a non-symmetric matrix is usually
+    seen in its first rows). *Shape of A:* ``(n, n)``.
+    """
+    result: bool = _symmetric(A.indptr, A.indices, A.data)
+    return result
 
 
 def mirror_slots(indptr: IntArray, indices: IntArray) -> IntArray | None:
@@ -373,6 +399,7 @@ __all__ = [
     "MatrixPattern",
     "build_pattern",
     "cell_dof_table",
+    "is_symmetric",
     "merge_pattern",
     "merged_values",
     "mirror_slots",

@@ -15,6 +15,7 @@ import numpy as np
 import scipy.sparse as sp
 
 from emcontact._typing import FloatArray
+from emcontact.assembly.sparsity import unique_positions
 
 
 @numba.njit(cache=True)
@@ -24,54 +25,6 @@ def _transpose_times(row, col, data, x, n_cols):  # type: ignore[no-untyped-def]
     for e in range(data.shape[0]):
         out[col[e]] += data[e] * x[row[e]]
     return out
-
-
-@numba.njit(cache=True)
-def _rows_csr(row, col, data, select, n_cols):  # type: ignore[no-untyped-def]
-    """Canonical CSR arrays of the rows ``select`` (the others empty), exact zeros left out.
-
-    Duplicates add up in entry order; each row's columns come out sorted.
-    """
-    n_rows = select.shape[0]
-    start = np.zeros(n_rows + 1, dtype=np.int64)
-    for e in range(data.shape[0]):
-        if select[row[e]] and data[e] != 0.0:
-            start[row[e] + 1] += 1
-    for r in range(n_rows):
-        start[r + 1] += start[r]
-    fill = start[:-1].copy()
-    order = np.empty(start[n_rows], dtype=np.int64)  # the entries row by row, in entry order
-    for e in range(data.shape[0]):
-        r = row[e]
-        if select[r] and data[e] != 0.0:
-            order[fill[r]] = e
-            fill[r] += 1
-    slot = np.full(n_cols, -1, dtype=np.int64)
-    indptr = np.zeros(n_rows + 1, dtype=np.int64)
-    cols = np.empty(start[n_rows], dtype=np.int64)
-    vals = np.empty(start[n_rows])
-    indices = np.empty(start[n_rows], dtype=np.int64)
-    out = np.empty(start[n_rows])
-    k = 0
-    for r in range(n_rows):
-        k0 = k
-        for t in range(start[r], start[r + 1]):
-            e = order[t]
-            c = col[e]
-            if slot[c] < 0:
-                slot[c] = k
-                cols[k] = c
-                vals[k] = data[e]
-                k += 1
-            else:
-                vals[slot[c]] += data[e]
-        perm = np.argsort(cols[k0:k])
-        for t in range(k - k0):
-            indices[k0 + t] = cols[k0 + perm[t]]
-            out[k0 + t] = vals[k0 + perm[t]]
-            slot[cols[k0 + t]] = -1
-        indptr[r + 1] = k
-    return indptr, indices[:k].copy(), out[:k].copy()
 
 
 @dataclass(frozen=True, slots=True)
@@ -130,11 +83,15 @@ class Triplets:
         select = np.asarray(rows, dtype=np.bool_)
         if select.shape != (self.shape[0],):
             raise ValueError(f"row mask of shape {select.shape}, expected ({self.shape[0]},)")
-        indptr, indices, data = _rows_csr(
-            self.row, self.col, np.ascontiguousarray(self.data, dtype=np.float64), select,
-            self.shape[1],
-        )  # fmt: skip
-        out = sp.csr_matrix((data, indices, indptr), shape=self.shape)
+        data = np.asarray(self.data, dtype=np.float64)
+        keep = select[self.row] & (data != 0.0)
+        n_rows, n_cols = self.shape
+        u_rows, indices, inverse = unique_positions(self.row[keep], self.col[keep], n_rows, n_cols)
+        # summed in entry order (bincount adds its weights in their order, from 0)
+        values = np.bincount(inverse, weights=data[keep], minlength=u_rows.size)
+        indptr = np.zeros(n_rows + 1, dtype=np.int64)
+        np.cumsum(np.bincount(u_rows, minlength=n_rows), out=indptr[1:])
+        out = sp.csr_matrix((values, indices, indptr), shape=self.shape)
         out.has_canonical_format = True  # sorted, unique by construction
         return out
 

@@ -247,9 +247,7 @@ class MortarContact3D(WeightedGapRows):
         if not self.has_pairs:
             return self._no_rows()
         sub = self._subset(rows)
-        g = self._remembered_force_rows(q_n, q_1, mode, sub)
-        if g is None:
-            g = self._extended_force_rows(q_n, q_1, mode, sub)
+        g = self._kept_force_rows(q_n, q_1, mode, sub)
         if g is None:
             g = self._pair_force_rows(q_n, q_1, mode, sub)
             self._force_memo = _ForceMemo(q_n.copy(), q_1.copy(), mode, sub, g)
@@ -272,43 +270,18 @@ class MortarContact3D(WeightedGapRows):
             ends,
         )  # fmt: skip
 
-    def _extended_force_rows(
+    def _kept_force_rows(
         self, q_n: FloatArray, q_1: FloatArray, mode: ForceMode, sub: IntArray | None
     ) -> FloatArray | None:
-        """The force rows of the pairs ``sub`` from the kept ones and the missing pairs' own.
+        """The per-pair force rows of the pairs ``sub`` from the last evaluation, or None.
 
-        Where the last evaluation was at the same configurations and mode for some of the pairs
-        (a solve of the active-set loop starts at the iterate where the last one stopped, with
-        rows added), only the other pairs are evaluated, and the kept rows are extended by
-        them. Each pair is evaluated on its own, so the result equals a new evaluation of
-        ``sub`` bit for bit. None where nothing is kept for these configurations.
-        *Shape:* ``(len(sub), 4, 24)``.
-        """
-        memo = self._force_memo
-        if memo is None or memo.mode is not mode or memo.pairs is None or sub is None:
-            return None
-        if not (np.array_equal(memo.q_1, q_1) and np.array_equal(memo.q_n, q_n)):
-            return None
-        missing = np.setdiff1d(sub, memo.pairs, assume_unique=True)
-        if missing.size == sub.size:
-            return None
-        pairs = np.concatenate([memo.pairs, missing])
-        order = np.argsort(pairs, kind="stable")
-        rows = np.concatenate([memo.rows, self._pair_force_rows(q_n, q_1, mode, missing)])
-        pairs, rows = pairs[order], rows[order]
-        self._force_memo = _ForceMemo(memo.q_n, memo.q_1, mode, pairs, rows)
-        return rows[np.searchsorted(pairs, sub)]
-
-    def _remembered_force_rows(
-        self, q_n: FloatArray, q_1: FloatArray, mode: ForceMode, sub: IntArray | None
-    ) -> FloatArray | None:
-        """The per-pair force rows of the pairs ``sub`` kept from the last evaluation, or None.
-
-        They are kept if that evaluation was at the same configurations and mode, for a
-        superset of the pairs: a bordered system asks for the rows of the iterate whose
-        residual has just evaluated them (for a subset of the rows). Each pair is evaluated on
-        its own, so the rows taken from the kept ones equal a new evaluation bit for bit.
-        *Shape:* ``(len(sub), 4, 24)``.
+        They serve if that evaluation was at the same configurations and mode: a bordered
+        system asks for the rows of the iterate whose residual has just evaluated them (for a
+        subset of the rows), and a solve of the active-set loop starts at the iterate where the
+        last one stopped, with rows added. Pairs not evaluated there yet are evaluated alone
+        and the kept rows extended by them. Each pair is evaluated on its own, so the result
+        equals a new evaluation of ``sub`` bit for bit. None where nothing is kept for these
+        configurations. *Shape:* ``(len(sub), 4, 24)``.
         """
         memo = self._force_memo
         if memo is None or memo.mode is not mode:
@@ -319,10 +292,17 @@ class MortarContact3D(WeightedGapRows):
             return memo.rows if sub is None else memo.rows[sub]
         if sub is None:
             return None
-        pos = np.searchsorted(memo.pairs, sub)
-        if pos.size and (pos[-1] >= memo.pairs.size or not np.array_equal(memo.pairs[pos], sub)):
+        missing = np.setdiff1d(sub, memo.pairs, assume_unique=True)
+        if missing.size == sub.size:
             return None
-        return memo.rows[pos]
+        if missing.size:
+            pairs = np.concatenate([memo.pairs, missing])
+            order = np.argsort(pairs, kind="stable")
+            rows = np.concatenate([memo.rows, self._pair_force_rows(q_n, q_1, mode, missing)])
+            memo = _ForceMemo(memo.q_n, memo.q_1, mode, pairs[order], rows[order])
+            self._force_memo = memo
+        assert memo.pairs is not None
+        return memo.rows[np.searchsorted(memo.pairs, sub)]
 
     def tangent_rows(
         self,
@@ -372,14 +352,18 @@ class MortarContact3D(WeightedGapRows):
                     continue
                 self._hessians[int(keys[p])] = h[k]
                 self._hessian_step[int(keys[p])] = self._step_count
-        kept = {**this_time, **self._hessians}  # (the few not kept, then the kept ones)
+
+        def hessian(key: int) -> FloatArray:
+            kept = self._hessians.get(key)
+            return this_time[key] if kept is None else kept
+
         # sum_A lam_A H_A per pair, chunk by chunk: the stacked second derivatives of all
         # loaded pairs (4 x 24 x 24 each) would be copied through memory once more
         blocks = np.empty((loaded.size, 24, 24))
         lp_l = lp[loaded]
         for lo in range(0, loaded.size, _CONTRACT_CHUNK):
             chunk = loaded[lo : lo + _CONTRACT_CHUNK]
-            hs = np.stack([kept[int(keys[p])] for p in chunk])
+            hs = np.stack([hessian(int(keys[p])) for p in chunk])
             blocks[lo : lo + chunk.size] = np.einsum("pa,paij->pij", lp_l[lo : lo + chunk.size], hs)
         if mode is not ForceMode.ENDPOINT:
             blocks *= 0.5  # (exact: the same values as the factor inside the sum)

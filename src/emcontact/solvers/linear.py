@@ -54,11 +54,11 @@ from typing import Any, Final, Protocol, Self, runtime_checkable
 import numpy as np
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
-from numba import njit
 from numpy.typing import NDArray
 from scipy.sparse import csr_matrix
 
 from emcontact._typing import FloatArray
+from emcontact.assembly.sparsity import is_symmetric
 from emcontact.errors import SolverError
 
 SINGULAR_HINT: Final = "(is every body held against rigid motion in a static solve?)"
@@ -811,34 +811,6 @@ def _locate_mkl_rt() -> None:
             return
 
 
-@njit(cache=True)
-def _csr_symmetric(indptr, indices, data):  # type: ignore[no-untyped-def]
-    n = indptr.shape[0] - 1
-    for i in range(n):
-        for p in range(indptr[i], indptr[i + 1]):
-            j = indices[p]
-            lo, hi = indptr[j], indptr[j + 1]
-            while lo < hi:  # entry (j, i): binary search in the sorted row j
-                mid = (lo + hi) // 2
-                if indices[mid] < i:
-                    lo = mid + 1
-                else:
-                    hi = mid
-            if lo == indptr[j + 1] or indices[lo] != i or data[lo] != data[p]:
-                return False
-    return True
-
-
-def is_symmetric(A: csr_matrix) -> bool:
-    """Whether a canonical CSR matrix equals its transpose, pattern and values bit for bit.
-
-    Stops at the first entry without its mirror image (a non-symmetric matrix is usually
-    seen in its first rows). *Shape of A:* ``(n, n)``.
-    """
-    result: bool = _csr_symmetric(A.indptr, A.indices, A.data)
-    return result
-
-
 def _upper_positions(A: csr_matrix) -> NDArray[np.int64]:
     """Positions in ``A.data`` of the upper triangle (column >= row), row by row."""
     rows = np.repeat(np.arange(A.shape[0]), np.diff(A.indptr))
@@ -1130,7 +1102,6 @@ __all__ = [
     "SolverStats",
     "SparseDirectSolver",
     "SuperLUSolver",
-    "is_symmetric",
     "make_linear_solver",
     "pardiso_available",
 ]

@@ -11,6 +11,7 @@ import pytest
 import scipy.sparse as sp
 import scipy.sparse.linalg as spla
 
+from emcontact.assembly.sparsity import is_symmetric
 from emcontact.errors import SolverError
 from emcontact.solvers import linear
 from emcontact.solvers.linear import (
@@ -361,13 +362,13 @@ def test_is_symmetric_compares_pattern_and_values_bit_for_bit() -> None:
     rng = np.random.default_rng(4)
     A = fe_block(3, 3, 2, rng, asym=0.0)
     A.sort_indices()
-    assert linear.is_symmetric(A)
+    assert is_symmetric(A)
     B = A.copy()
     B.data[5] = np.nextafter(B.data[5], np.inf)  # one entry one ulp off its mirror
-    assert not linear.is_symmetric(B)
+    assert not is_symmetric(B)
     C = sp.csr_matrix(A + sp.csr_matrix(([1.0], ([0], [A.shape[0] - 1])), shape=A.shape))
     C.sort_indices()
-    assert not linear.is_symmetric(C)  # an entry without a mirror in the pattern
+    assert not is_symmetric(C)  # an entry without a mirror in the pattern
 
 
 def test_pardiso_factorises_symmetric_positive_definite_matrices_by_cholesky() -> None:
@@ -411,7 +412,7 @@ def test_pardiso_factorises_a_symmetric_saddle_point_matrix_by_lu() -> None:
     G = sp.csr_matrix((np.ones(m), (np.arange(m), 3 * np.arange(m))), shape=(m, n))
     A = sp.csr_matrix(sp.bmat([[M, G.T], [G, None]]))
     A.sort_indices()
-    assert linear.is_symmetric(A)
+    assert is_symmetric(A)
     b = rng.standard_normal(n + m)
     s.factor(A)
     assert not s.cholesky
