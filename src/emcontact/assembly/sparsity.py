@@ -29,24 +29,26 @@ def cell_dof_table(cells: IntArray, dim: int) -> IntArray:
     return (cells[:, :, None] * dim + np.arange(dim)[None, None, :]).reshape(cells.shape[0], -1)
 
 
+@njit(cache=True, inline="always")
+def _lower_bound(indices, lo, hi, value):  # type: ignore[no-untyped-def]
+    """First slot in ``[lo, hi)`` of the sorted ``indices`` whose value is not below ``value``."""
+    while lo < hi:
+        mid = (lo + hi) // 2
+        if indices[mid] < value:
+            lo = mid + 1
+        else:
+            hi = mid
+    return lo
+
+
 @njit(cache=True)
 def _csr_positions(indptr, indices, cell_dofs, out):  # type: ignore[no-untyped-def]
     n_cells, n_e = cell_dofs.shape
     for c in range(n_cells):
         for r in range(n_e):
             row = cell_dofs[c, r]
-            lo = indptr[row]
-            hi = indptr[row + 1]
             for s in range(n_e):
-                col = cell_dofs[c, s]
-                a, b = lo, hi
-                while a < b:
-                    m = (a + b) // 2
-                    if indices[m] < col:
-                        a = m + 1
-                    else:
-                        b = m
-                out[c, r, s] = a
+                out[c, r, s] = _lower_bound(indices, indptr[row], indptr[row + 1], cell_dofs[c, s])
 
 
 @dataclass(frozen=True)
@@ -303,14 +305,8 @@ def merge_pattern(
 @njit(cache=True, inline="always")
 def _mirror(indptr, indices, i, j):  # type: ignore[no-untyped-def]
     """Slot of the entry (j, i) in the sorted row j of a CSR pattern, or -1."""
-    lo, hi = indptr[j], indptr[j + 1]
-    while lo < hi:
-        mid = (lo + hi) // 2
-        if indices[mid] < i:
-            lo = mid + 1
-        else:
-            hi = mid
-    return lo if lo < indptr[j + 1] and indices[lo] == i else -1
+    slot = _lower_bound(indices, indptr[j], indptr[j + 1], i)
+    return slot if slot < indptr[j + 1] and indices[slot] == i else -1
 
 
 @njit(cache=True)
